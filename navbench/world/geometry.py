@@ -1,0 +1,238 @@
+"""Worlds: walls, obstacles and floor markings, with shapely as the source of truth.
+
+A :class:`World` holds shapely polygons (walls, polygonal obstacles), true
+circles, floor lines, a start pose and an optional goal. It compiles itself
+into flat float64 arrays for the kernels: ``segments`` (S, 4) rows
+``(ax, ay, bx, by)`` and ``circles`` (C, 3) rows ``(cx, cy, r)``, metres.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, Polygon, box, mapping
+
+from navbench.world import raycast
+
+WALL_THICKNESS = 0.05  #: m, arena walls stand outside the inside of the room
+CIRCLE_QUAD_SEGS = 16  #: shapely's polygonisation of circles in ``World.solid``
+THIN_WALL_WIDTH = 0.01  #: m, default width of a wall given as a LineString
+
+
+class WorldError(ValueError):
+    """A world that cannot be built, generated or read; the message names the cause."""
+
+
+@dataclass(frozen=True, eq=False)
+class FloorLine:
+    """A floor marking: a polyline painted ``width`` wide (m).
+
+    ``reflectance`` is the paint's red level in [0, 1] (0 black, 1 white), as
+    the Webots infra-red model reads colours.
+    """
+
+    path: LineString
+    width: float = 0.015
+    reflectance: float = 0.0
+
+
+def arena_walls(width, height, thickness=WALL_THICKNESS):
+    """The walls of a room whose inside is [0, width] x [0, height] (m), as one polygon."""
+    outer = box(-thickness, -thickness, width + thickness, height + thickness)
+    return Polygon(outer.exterior.coords, [box(0.0, 0.0, width, height).exterior.coords[::-1]])
+
+
+def thin_wall(coords, width=THIN_WALL_WIDTH):
+    """A wall along a polyline, ``width`` m thick, with flat ends."""
+    return LineString(coords).buffer(width / 2.0, cap_style="flat", join_style="mitre")
+
+
+def _polygon_parts(geom):
+    if geom.is_empty:
+        return []
+    if isinstance(geom, Polygon):
+        return [geom]
+    return [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon) and not g.is_empty]
+
+
+def _ring_segments(ring):
+    xy = np.asarray(ring.coords, dtype=float)[:, :2]
+    return np.hstack([xy[:-1], xy[1:]])
+
+
+def polygon_segments(polygons):
+    """Edges of polygons (exteriors and holes) as (S, 4) rows (ax, ay, bx, by), m."""
+    rows = [np.zeros((0, 4))]
+    for poly in polygons:
+        for part in _polygon_parts(poly):
+            rows.append(_ring_segments(part.exterior))
+            rows.extend(_ring_segments(r) for r in part.interiors)
+    segs = np.concatenate(rows)
+    return segs[np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]) > 0.0]
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """A 2D arena: solid walls and obstacles, floor lines, a start and a goal.
+
+    Attributes
+    ----------
+    walls, obstacles : tuple of shapely Polygon (m)
+    circles : (C, 3) float64, true circular obstacles (cx, cy, r), m
+    lines : tuple of :class:`FloorLine`
+    start : (x, y, theta) m, m, rad
+    goal : (x, y) m, or None
+    name : a label (scenario name, ``random``, or a file name)
+    params : the generator parameters that made the world, if generated
+    """
+
+    walls: tuple
+    obstacles: tuple = ()
+    circles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    lines: tuple = ()
+    start: tuple = (0.0, 0.0, 0.0)
+    goal: tuple | None = None
+    name: str = "custom"
+    floor_reflectance: float = 1.0
+    params: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        circles = np.asarray(self.circles, dtype=float).reshape(-1, 3)
+        object.__setattr__(self, "circles", circles)
+        object.__setattr__(self, "walls", tuple(self.walls))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "lines", tuple(self.lines))
+        object.__setattr__(self, "start", tuple(float(v) for v in self.start))
+        if self.goal is not None:
+            object.__setattr__(self, "goal", tuple(float(v) for v in self.goal))
+        if not self.walls and not self.obstacles and not len(circles):
+            raise WorldError("a world needs at least one wall or obstacle")
+        if len(circles) and not np.all(circles[:, 2] > 0):
+            raise WorldError("circle radii must be positive")
+        values = np.concatenate([circles.ravel(), np.asarray(self.start), np.asarray(self.goal or ())])
+        if not np.all(np.isfinite(values)):
+            raise WorldError("world coordinates must be finite")
+
+    # -- shapely views --------------------------------------------------
+    @cached_property
+    def polygons(self):
+        """Walls and polygonal obstacles as one shapely geometry (circles excluded)."""
+        return shapely.union_all(list(self.walls) + list(self.obstacles))
+
+    @cached_property
+    def solid(self):
+        """Everything solid, walls included, as one shapely geometry (circles polygonised)."""
+        discs = [Point(x, y).buffer(r, quad_segs=CIRCLE_QUAD_SEGS) for x, y, r in self.circles]
+        return shapely.union_all([self.polygons, *discs])
+
+    @property
+    def bounds(self):
+        """(xmin, ymin, xmax, ymax) of everything solid, walls included, m."""
+        return tuple(float(v) for v in self.solid.bounds)
+
+    # -- compiled arrays ---------------------------------------------------
+    @cached_property
+    def segments(self):
+        """(S, 4) float64 edges of walls and polygonal obstacles, m."""
+        return polygon_segments(list(self.walls) + list(self.obstacles))
+
+    @cached_property
+    def line_segments(self):
+        """Floor lines compiled to (L, 6) rows (ax, ay, bx, by, half_width, reflectance)."""
+        rows = [np.zeros((0, 6))]
+        for line in self.lines:
+            segs = _ring_segments(line.path)
+            extra = np.tile([line.width / 2.0, line.reflectance], (len(segs), 1))
+            rows.append(np.hstack([segs, extra]))
+        return np.concatenate(rows)
+
+    @cached_property
+    def hash(self):
+        """A 16-hex-digit digest of the compiled world (geometry, lines, start, goal)."""
+        h = hashlib.sha256()
+        for arr in (self.segments, self.circles, self.line_segments):
+            h.update(np.ascontiguousarray(arr, dtype="<f8").tobytes())
+            h.update(b"|")
+        h.update(np.asarray(self.start, dtype="<f8").tobytes())
+        h.update(np.asarray(self.goal if self.goal else (), dtype="<f8").tobytes())
+        h.update(np.asarray([self.floor_reflectance], dtype="<f8").tobytes())
+        return h.hexdigest()[:16]
+
+    # -- queries -------------------------------------------------------------
+    def inside_solid(self, points):
+        """(N,) bool: points (N, 2) m that lie in or on a solid."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        shapely.prepare(self.polygons)
+        inside = shapely.intersects_xy(self.polygons, pts[:, 0], pts[:, 1])
+        if len(self.circles):
+            d = np.hypot(pts[:, None, 0] - self.circles[:, 0], pts[:, None, 1] - self.circles[:, 1])
+            inside |= (d <= self.circles[:, 2]).any(axis=1)
+        return inside
+
+    def cast_rays(self, origins, angles, max_range):
+        """Distances (N,) m from origins (N, 2) m along world angles (N,) rad to the first solid.
+
+        ``max_range`` where nothing is hit within it; 0 for an origin inside
+        a solid. Exact in float64 against polygon edges and true circles.
+        """
+        origins = np.asarray(origins, dtype=float).reshape(-1, 2)
+        d = raycast.cast_dense(origins, angles, self.segments, self.circles, max_range)
+        d[self.inside_solid(origins)] = 0.0
+        return d
+
+    def clearance(self, points):
+        """(N,) distance (m) from points (N, 2) to the nearest solid surface (0 inside)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        s = self.segments
+        d = raycast.point_segment_distance(
+            pts[:, None, 0], pts[:, None, 1], s[:, 0], s[:, 1], s[:, 2], s[:, 3]
+        ).min(axis=1, initial=np.inf)
+        if len(self.circles):
+            dc = np.hypot(pts[:, None, 0] - self.circles[:, 0], pts[:, None, 1] - self.circles[:, 1])
+            d = np.minimum(d, (dc - self.circles[:, 2]).min(axis=1))
+        return np.where(self.inside_solid(pts), 0.0, np.maximum(d, 0.0))
+
+    # -- GeoJSON -------------------------------------------------------------
+    def to_geojson(self, path=None):
+        """The world as a GeoJSON FeatureCollection string; also written to ``path`` if given."""
+        features = [_feature(w, kind="wall") for w in self.walls]
+        features += [_feature(o, kind="obstacle") for o in self.obstacles]
+        features += [
+            _feature(Point(x, y), kind="obstacle", radius=float(r)) for x, y, r in self.circles
+        ]
+        features += [
+            _feature(ln.path, kind="line", width=ln.width, reflectance=ln.reflectance)
+            for ln in self.lines
+        ]
+        features.append(_feature(Point(self.start[:2]), kind="start", theta=self.start[2]))
+        if self.goal is not None:
+            features.append(_feature(Point(self.goal), kind="goal"))
+        doc = {
+            "type": "FeatureCollection",
+            "properties": {"name": self.name, "floor_reflectance": self.floor_reflectance},
+            "features": features,
+        }
+        text = json.dumps(doc, indent=1)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_geojson(cls, source, name=None):
+        """Read a world from a GeoJSON path, string or dict (format in the README).
+
+        Raises :class:`WorldError` naming the file and the offending feature or key.
+        """
+        from navbench.world.geojson import read_world
+
+        return read_world(cls, source, name=name)
+
+
+def _feature(geom, **properties):
+    return {"type": "Feature", "properties": properties, "geometry": mapping(geom)}

@@ -1,0 +1,249 @@
+"""Exact float64 ray casting against segments and true circles, batched.
+
+Three kernels, all pure functions over arrays:
+
+* :func:`cast_dense` - every ray against every primitive of one world (the
+  simple reference, used by :meth:`navbench.world.World.cast_rays`);
+* :func:`cast_rays_batch` - rays with their own origins (IR sensors) in B
+  worlds at once, after dropping primitives beyond reach of each robot;
+* :func:`cast_fan` - a lidar fan of evenly spaced beams per robot: each
+  candidate primitive's angular interval becomes a beam-index range, only
+  those (primitive, beam) pairs are tested, first hits are scattered with
+  ``np.minimum.at`` (see ``../shared/performance.md``).
+
+Distances are measured from the ray origin along a unit direction; a ray that
+hits nothing within ``max_range`` returns ``max_range``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(a):
+    """Wrap angles (rad) to [-pi, pi) with a floor-based wrap (faster than np.mod)."""
+    return a - TWO_PI * np.floor((a + np.pi) / TWO_PI)
+
+
+def ray_segment_distance(ox, oy, dx, dy, ax, ay, bx, by):
+    """Distance along unit rays (o, d) to segments a-b, elementwise; inf on a miss."""
+    ex = bx - ax
+    ey = by - ay
+    wx = ax - ox
+    wy = ay - oy
+    denom = dx * ey - dy * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * ey - wy * ex) / denom
+        s = (wx * dy - wy * dx) / denom
+    hit = (denom != 0.0) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
+    return np.where(hit, t, np.inf)
+
+
+def ray_circle_distance(ox, oy, dx, dy, cx, cy, r):
+    """Distance along unit rays to circles (c, r), elementwise; 0 inside, inf on a miss."""
+    wx = ox - cx
+    wy = oy - cy
+    b = dx * wx + dy * wy
+    c = wx * wx + wy * wy - r * r
+    disc = b * b - c
+    with np.errstate(invalid="ignore"):
+        t = -b - np.sqrt(disc)
+    t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+    return np.where(c <= 0.0, 0.0, t)
+
+
+def point_segment_distance(px, py, ax, ay, bx, by):
+    """Euclidean distance from points p to segments a-b, elementwise (m)."""
+    ex = bx - ax
+    ey = by - ay
+    length2 = ex * ex + ey * ey
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = ((px - ax) * ex + (py - ay) * ey) / length2
+    u = np.clip(np.where(length2 > 0.0, u, 0.0), 0.0, 1.0)
+    return np.hypot(px - (ax + u * ex), py - (ay + u * ey))
+
+
+def cast_dense(origins, angles, segments, circles, max_range, chunk=4096):
+    """All rays against all primitives of one world.
+
+    origins: (N, 2) m; angles: (N,) rad (world frame); segments: (S, 4) rows
+    (ax, ay, bx, by) m; circles: (C, 3) rows (cx, cy, r) m. Returns (N,) m,
+    ``max_range`` where nothing is hit (0 for an origin inside a circle; an
+    origin inside a polygon is not detected here).
+    """
+    origins = np.asarray(origins, dtype=float).reshape(-1, 2)
+    angles = np.asarray(angles, dtype=float).reshape(-1)
+    out = np.full(len(angles), float(max_range))
+    segs = np.asarray(segments, dtype=float).reshape(-1, 4)
+    circs = np.asarray(circles, dtype=float).reshape(-1, 3)
+    for lo in range(0, len(angles), chunk):
+        o = origins[lo : lo + chunk, :, None]
+        dx = np.cos(angles[lo : lo + chunk])[:, None]
+        dy = np.sin(angles[lo : lo + chunk])[:, None]
+        best = out[lo : lo + chunk]
+        if len(segs):
+            t = ray_segment_distance(o[:, 0], o[:, 1], dx, dy, *segs.T)
+            best = np.minimum(best, t.min(axis=1))
+        if len(circs):
+            t = ray_circle_distance(o[:, 0], o[:, 1], dx, dy, *circs.T)
+            best = np.minimum(best, t.min(axis=1))
+        out[lo : lo + chunk] = best
+    return out
+
+
+@dataclass(frozen=True)
+class BatchGeometry:
+    """The static primitives of B worlds, concatenated.
+
+    segments: (S, 4) m; segment_world: (S,) int, the world each belongs to;
+    circles: (C, 3) m; circle_world: (C,) int.
+    """
+
+    n_worlds: int
+    segments: np.ndarray
+    segment_world: np.ndarray
+    circles: np.ndarray
+    circle_world: np.ndarray
+
+    @classmethod
+    def from_arrays(cls, per_world):
+        """Build from a sequence of (segments (S_b, 4), circles (C_b, 3)) per world."""
+        segs = [np.asarray(s, dtype=float).reshape(-1, 4) for s, _ in per_world]
+        circs = [np.asarray(c, dtype=float).reshape(-1, 3) for _, c in per_world]
+        return cls(
+            n_worlds=len(segs),
+            segments=np.concatenate(segs) if segs else np.zeros((0, 4)),
+            segment_world=np.repeat(np.arange(len(segs)), [len(s) for s in segs]),
+            circles=np.concatenate(circs) if circs else np.zeros((0, 3)),
+            circle_world=np.repeat(np.arange(len(circs)), [len(c) for c in circs]),
+        )
+
+    def near(self, centres, reach):
+        """Primitives within ``reach`` (m) of each world's point ``centres`` (B, 2).
+
+        Returns (segment indices, circle indices) of the candidates.
+        """
+        s = self.segments
+        c = centres[self.segment_world]
+        d = point_segment_distance(c[:, 0], c[:, 1], s[:, 0], s[:, 1], s[:, 2], s[:, 3])
+        seg_idx = np.flatnonzero(d <= reach)
+        cc = centres[self.circle_world]
+        dc = np.hypot(cc[:, 0] - self.circles[:, 0], cc[:, 1] - self.circles[:, 1])
+        circ_idx = np.flatnonzero(dc - self.circles[:, 2] <= reach)
+        return seg_idx, circ_idx
+
+
+def cast_rays_batch(geometry, centres, origins, angles, max_range):
+    """Rays with individual origins in B worlds (IR sensors).
+
+    geometry: :class:`BatchGeometry` of B worlds; centres: (B, 2) robot centres,
+    m; origins: (B, R, 2) m; angles: (B, R) rad, world frame. Every origin must
+    lie within ``reach = max|origin - centre|`` of its centre. Returns (B, R) m.
+    """
+    n_worlds, n_rays = angles.shape
+    reach = max_range + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
+    seg_idx, circ_idx = geometry.near(centres, reach)
+    out = np.full(n_worlds * n_rays, float(max_range))
+    dirs_x = np.cos(angles).ravel()
+    dirs_y = np.sin(angles).ravel()
+    ox = origins[..., 0].ravel()
+    oy = origins[..., 1].ravel()
+    ray_offsets = np.arange(n_rays)
+    for idx, world_of, prims, kernel in (
+        (seg_idx, geometry.segment_world, geometry.segments, ray_segment_distance),
+        (circ_idx, geometry.circle_world, geometry.circles, ray_circle_distance),
+    ):
+        if len(idx) == 0:
+            continue
+        ray = (world_of[idx][:, None] * n_rays + ray_offsets).ravel()
+        prim = np.repeat(prims[idx], n_rays, axis=0)
+        t = kernel(ox[ray], oy[ray], dirs_x[ray], dirs_y[ray], *prim.T)
+        np.minimum.at(out, ray, t)
+    return out.reshape(n_worlds, n_rays)
+
+
+def fan_angles(n_beams, fov):
+    """Beam angles relative to the heading, Webots order (rad, (n_beams,)).
+
+    Beam i points at ``fov/2 - (i + 1/2) fov / n``: left to right; for a 360-degree
+    fan index 0 points backwards, n/4 left, n/2 ahead, 3n/4 right.
+    """
+    return fov / 2.0 - (np.arange(n_beams) + 0.5) * fov / n_beams
+
+
+def _arc_to_beams(lo, width, n_beams, fov):
+    """Beam-index intervals covering arcs [lo, lo + width] (rad, relative to heading).
+
+    Returns (start, count) pairs for the two candidate intervals of each arc
+    (the arc and its copy one turn away), padded by one beam for float safety.
+    """
+    res = fov / n_beams
+    per_turn = TWO_PI / res
+    hi = lo + width
+    u_start = (fov / 2.0 - hi) / res - 0.5
+    u_start = u_start - per_turn * np.floor(u_start / per_turn)
+    u_end = u_start + width / res
+    starts, counts = [], []
+    for shift in (0.0, per_turn):
+        first = np.clip(np.ceil(u_start - shift) - 1, 0, n_beams)
+        last = np.clip(np.floor(u_end - shift) + 1, -1, n_beams - 1)
+        starts.append(first.astype(np.int64))
+        counts.append(np.maximum(last - first + 1, 0).astype(np.int64))
+    return np.concatenate(starts), np.concatenate(counts)
+
+
+def _expand(starts, counts):
+    """Flattened ranges: (owner index per element, value per element)."""
+    owner = np.repeat(np.arange(len(counts)), counts)
+    offsets = np.cumsum(counts) - counts
+    value = starts[owner] + (np.arange(counts.sum()) - offsets[owner])
+    return owner, value
+
+
+def cast_fan(geometry, origins, headings, n_beams, fov, max_range):
+    """Lidar fans: ``n_beams`` evenly spaced beams per world (see :func:`fan_angles`).
+
+    origins: (B, 2) m; headings: (B,) rad. Returns (B, n_beams) m, exact in
+    float64, ``max_range`` for beams that hit nothing within range.
+    """
+    n_worlds = len(origins)
+    out = np.full(n_worlds * n_beams, float(max_range))
+    seg_idx, circ_idx = geometry.near(origins, max_range)
+
+    # Segments: the arc between the two endpoints' bearings (< pi wide).
+    w = geometry.segment_world[seg_idx]
+    s = geometry.segments[seg_idx]
+    ox, oy, hd = origins[w, 0], origins[w, 1], headings[w]
+    a0 = np.arctan2(s[:, 1] - oy, s[:, 0] - ox) - hd
+    delta = wrap_angle(np.arctan2(s[:, 3] - oy, s[:, 2] - ox) - hd - a0)
+    seg_lo = np.where(delta < 0.0, a0 + delta, a0)
+    seg_width = np.abs(delta)
+
+    # Circles: centre bearing +- asin(r / d); the whole fan if the origin is inside.
+    wc = geometry.circle_world[circ_idx]
+    c = geometry.circles[circ_idx]
+    cx, cy = c[:, 0] - origins[wc, 0], c[:, 1] - origins[wc, 1]
+    dist = np.hypot(cx, cy)
+    half = np.where(dist > c[:, 2], np.arcsin(np.minimum(c[:, 2] / np.maximum(dist, 1e-300), 1.0)), np.pi)
+    circ_lo = np.arctan2(cy, cx) - headings[wc] - half
+    circ_width = 2.0 * half
+
+    angles = fan_angles(n_beams, fov)
+    for world_of, prims, lo, width, kernel in (
+        (w, s, seg_lo, seg_width, ray_segment_distance),
+        (wc, c, circ_lo, circ_width, ray_circle_distance),
+    ):
+        if len(prims) == 0:
+            continue
+        starts, counts = _arc_to_beams(lo, width, n_beams, fov)
+        owner, beam = _expand(starts, counts)
+        owner %= len(prims)
+        wo = world_of[owner]
+        theta = headings[wo] + angles[beam]
+        t = kernel(origins[wo, 0], origins[wo, 1], np.cos(theta), np.sin(theta), *prims[owner].T)
+        np.minimum.at(out, wo * n_beams + beam, t)
+    return out.reshape(n_worlds, n_beams)
