@@ -113,7 +113,17 @@ def read_world(cls, source, name=None):
     if start is None:
         raise WorldError(f"{label}: no feature of kind 'start'")
     meta = doc.get("properties") if isinstance(doc.get("properties"), dict) else {}
-    world = cls(
+    try:
+        world = _build(cls, parts, start, goal, name, meta, label)
+    except WorldError as exc:
+        raise WorldError(f"{label}: {exc}") if not str(exc).startswith(label) else exc from None
+    if world.inside_solid([start[:2]])[0]:
+        raise WorldError(f"{label}: the start lies inside a solid")
+    return world
+
+
+def _build(cls, parts, start, goal, name, meta, label):
+    return cls(
         walls=parts["walls"],
         obstacles=parts["obstacles"],
         circles=parts["circles"],
@@ -123,6 +133,3 @@ def read_world(cls, source, name=None):
         name=name or str(meta.get("name", Path(label).stem if label != "<geojson>" else "custom")),
         floor_reflectance=_number(meta, "floor_reflectance", f"{label}: properties", default=1.0),
     )
-    if world.inside_solid([start[:2]])[0]:
-        raise WorldError(f"{label}: the start lies inside a solid")
-    return world

@@ -1,0 +1,70 @@
+"""Drawing worlds with matplotlib (imported lazily; the engine stays headless)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from navbench.world.epuck import BODY_RADIUS
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw_world(world, ax, pose=None):
+    """Draw walls, obstacles, floor lines, start (with the robot footprint) and goal on ``ax``."""
+    from matplotlib.patches import Circle
+
+    for line in world.lines:
+        mark = line.path.buffer(line.width / 2.0)
+        for part in getattr(mark, "geoms", [mark]):
+            grey = str(float(np.clip(line.reflectance, 0.0, 1.0)))
+            _draw_polygon(ax, part, grey, zorder=1)
+    for i, poly in enumerate(list(world.walls) + list(world.obstacles)):
+        colour = "0.35" if i < len(world.walls) else "tab:brown"
+        for part in getattr(poly, "geoms", [poly]):
+            _draw_polygon(ax, part, colour)
+    for x, y, r in world.circles:
+        ax.add_patch(Circle((x, y), r, color="tab:brown", zorder=2))
+    x, y, theta = world.start if pose is None else pose
+    ax.add_patch(Circle((x, y), BODY_RADIUS, fc="tab:blue", ec="navy", alpha=0.8, zorder=3))
+    ax.plot([x, x + 1.5 * BODY_RADIUS * np.cos(theta)], [y, y + 1.5 * BODY_RADIUS * np.sin(theta)],
+            color="white", lw=1.2, zorder=4)
+    if world.goal is not None:
+        ax.plot(*world.goal, marker="*", color="tab:red", ms=14, mec="darkred", zorder=5)
+    xmin, ymin, xmax, ymax = world.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def _draw_polygon(ax, poly, colour, zorder=2):
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path
+
+    rings = [np.asarray(poly.exterior.coords)] + [np.asarray(r.coords) for r in poly.interiors]
+    verts = np.concatenate(rings)
+    codes = np.concatenate([[Path.MOVETO] + [Path.LINETO] * (len(r) - 2) + [Path.CLOSEPOLY] for r in rings])
+    ax.add_patch(PathPatch(Path(verts, codes), fc=colour, ec="none", zorder=zorder))
+
+
+def save_world(world, path, title=None):
+    """Write a PNG of ``world`` to ``path``."""
+    plt = _pyplot()
+    xmin, ymin, xmax, ymax = world.bounds
+    aspect = (ymax - ymin) / max(xmax - xmin, 1e-9)
+    fig, ax = plt.subplots(figsize=(7, max(2.5, min(14, 7 * aspect))))
+    try:
+        draw_world(world, ax)
+        ax.set_title(title or world.name)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+    finally:
+        plt.close(fig)

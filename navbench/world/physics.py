@@ -1,0 +1,120 @@
+"""The e-puck in pymunk: one Space per world, driven through a kinematic control body.
+
+Never overwriting body velocity keeps contacts physical: a kinematic
+control body carries the commanded velocity, and a force-limited
+``PivotJoint`` (translation) and ``GearJoint`` (rotation), both with
+``max_bias = 0``, pull the robot towards it (see ``../shared/performance.md``).
+Each world has its own Space, so a world's trajectory is bit-identical
+whatever its batch-mates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+import shapely
+
+from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, wheel_to_body
+from navbench.world.geometry import _polygon_parts
+
+COLLISION_SLOP = 0.0002  #: m, allowed overlap before contacts push back
+MAX_DRIVE_FORCE = 1.0  #: N, traction limit of the drive joint (0.6 g on 0.16 kg)
+MAX_DRIVE_TORQUE = 0.05  #: N m, limit of the yaw joint
+SOLVER_ITERATIONS = 20
+ROBOT_CATEGORY = 0b10
+
+
+def convex_pieces(polygon):
+    """A polygon as convex vertex lists for pymunk: itself if convex, else triangles."""
+    out = []
+    for part in _polygon_parts(polygon):
+        if not part.interiors and part.equals_exact(part.convex_hull, 1e-12):
+            out.append(list(part.exterior.coords)[:-1])
+            continue
+        for tri in shapely.constrained_delaunay_triangles(part).geoms:
+            out.append(list(tri.exterior.coords)[:-1])
+    return out
+
+
+class RobotSpace:
+    """One world's pymunk Space with one e-puck.
+
+    ``substeps`` physics steps of ``dt / substeps`` make one control step; the
+    drive target is re-aimed along the heading at every sub-step.
+    """
+
+    def __init__(self, world, dt, substeps):
+        self.dt_sub = dt / substeps
+        self.substeps = substeps
+        space = pymunk.Space()
+        space.collision_slop = COLLISION_SLOP
+        space.iterations = SOLVER_ITERATIONS
+        static = space.static_body
+        shapes = []
+        for poly in list(world.walls) + list(world.obstacles):
+            shapes += [pymunk.Poly(static, verts) for verts in convex_pieces(poly)]
+        shapes += [pymunk.Circle(static, r, (x, y)) for x, y, r in world.circles]
+        for s in shapes:
+            s.friction = 0.0
+            s.elasticity = 0.0
+        self.robot = pymunk.Body(BODY_MASS, pymunk.moment_for_circle(BODY_MASS, 0, BODY_RADIUS))
+        self.robot.position = world.start[:2]
+        self.robot.angle = world.start[2]
+        disc = pymunk.Circle(self.robot, BODY_RADIUS)
+        disc.friction = 0.0
+        disc.elasticity = 0.0
+        disc.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
+        self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.control.position = world.start[:2]
+        pivot = pymunk.PivotJoint(self.control, self.robot, (0, 0), (0, 0))
+        pivot.max_bias = 0.0
+        pivot.max_force = MAX_DRIVE_FORCE
+        gear = pymunk.GearJoint(self.control, self.robot, 0.0, 1.0)
+        gear.max_bias = 0.0
+        gear.max_force = MAX_DRIVE_TORQUE
+        space.add(self.robot, disc, self.control, pivot, gear, *shapes)
+        self.space = space
+
+    def step(self, v, w):
+        """Advance one control step at forward speed ``v`` (m/s) and yaw rate ``w`` (rad/s)."""
+        robot, control = self.robot, self.control
+        control.angular_velocity = w
+        for _ in range(self.substeps):
+            angle = robot.angle
+            control.velocity = (v * np.cos(angle), v * np.sin(angle))
+            self.space.step(self.dt_sub)
+
+    def pose(self):
+        x, y = self.robot.position
+        return x, y, self.robot.angle
+
+    def in_contact(self):
+        """True if the robot touches a solid (an arbiter with contact points)."""
+        hits = []
+        self.robot.each_arbiter(lambda arb: hits.append(len(arb.contact_point_set.points) > 0))
+        return any(hits)
+
+
+class BatchPhysics:
+    """B worlds stepped in lockstep; arrays have a leading batch axis.
+
+    ``step(wheels (B, 2) rad/s)`` clamps wheel speeds to +/-6.28 rad/s;
+    ``poses`` is (B, 3) (x, y, theta) m, m, rad; ``contact`` (B,) bool.
+    """
+
+    def __init__(self, worlds, dt, substeps):
+        self.spaces = [RobotSpace(w, dt, substeps) for w in worlds]
+        self.poses = np.array([s.pose() for s in self.spaces], dtype=float)
+        self.contact = np.zeros(len(worlds), dtype=bool)
+
+    def step(self, wheels, active=None):
+        """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""
+        wheels = np.clip(np.asarray(wheels, dtype=float), -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
+        v, w = wheel_to_body(wheels[:, 0], wheels[:, 1])
+        idx = range(len(self.spaces)) if active is None else np.flatnonzero(active)
+        for b in idx:
+            space = self.spaces[b]
+            space.step(float(v[b]), float(w[b]))
+            self.poses[b] = space.pose()
+            self.contact[b] = space.in_contact()
+        return wheels

@@ -1,0 +1,134 @@
+"""The batch engine: B worlds, one e-puck each, stepped in lockstep.
+
+>>> from navbench.world.scenarios import scenario
+>>> sim = Simulation([scenario("empty_room")], seeds=[0])
+>>> obs = sim.step(np.array([[6.28, 6.28]]))
+>>> obs["ir"].shape, obs["pose"].shape
+((1, 8), (1, 3))
+
+Observations (all arrays have a leading batch axis B):
+
+=============  =========  ======  ==============================================
+key            shape      unit    meaning
+=============  =========  ======  ==============================================
+``pose``       (B, 3)     m, rad  true pose (x, y, theta)
+``odometry``   (B, 3)     m, rad  dead-reckoned pose from the encoders
+``encoders``   (B, 2)     rad     left, right wheel angles (quantised)
+``contact``    (B,)       bool    the body touches a solid
+``ir``         (B, 8)     raw     ps0..ps7, Webots values (4095 touching, ~67 far)
+``ground``     (B, 3)     raw     gs0 left, gs1 centre, gs2 right (white ~843, black 300)
+``lidar``      (B, N)     m       ranges, Webots order (index 0 backwards, N/2 ahead)
+``time``       ()         s       simulated time since reset
+=============  =========  ======  ==============================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from navbench.world import epuck, raycast
+from navbench.world import sensors as sensors_mod
+from navbench.world.noise import Streams
+from navbench.world.physics import BatchPhysics
+from navbench.world.sensors import SensorConfig
+
+DEFAULT_SUBSTEPS = 8  #: physics sub-steps per 32 ms control step (4 ms: < 0.5 mm penetration)
+
+
+class Simulation:
+    """B worlds stepped together; a single episode is a batch of one.
+
+    Parameters
+    ----------
+    worlds : sequence of :class:`navbench.world.World` (B)
+    seeds : episode seeds (B,), keying every noise stream with the world's
+        hash and seed; default 0 for all
+    sensors : :class:`SensorConfig`
+    dt : control step, s (Webots e-puck: 0.032)
+    substeps : physics sub-steps per control step
+    """
+
+    def __init__(self, worlds, seeds=None, sensors=SensorConfig(), dt=epuck.CONTROL_STEP,
+                 substeps=DEFAULT_SUBSTEPS):
+        if not (np.isfinite(dt) and 0 < dt <= 1.0):
+            raise ValueError(f"control step dt must be in (0, 1] s, got {dt!r}")
+        self.worlds = list(worlds)
+        self.seeds = [0] * len(self.worlds) if seeds is None else [int(s) for s in seeds]
+        if len(self.seeds) != len(self.worlds):
+            raise ValueError("one seed per world is needed")
+        self.config = sensors
+        self.dt = float(dt)
+        self.physics = BatchPhysics(self.worlds, self.dt, int(substeps))
+        self.geometry = raycast.BatchGeometry.from_arrays([(w.segments, w.circles) for w in self.worlds])
+        lines = [w.line_segments for w in self.worlds]
+        self.lines = np.concatenate(lines)
+        self.line_world = np.repeat(np.arange(len(lines)), [len(x) for x in lines])
+        self.floor = np.array([w.floor_reflectance for w in self.worlds])
+        self.streams = Streams((w.hash, w.params.get("seed"), s) for w, s in zip(self.worlds, self.seeds))
+        resolution = sensors.encoder_resolution if sensors.noise else 0.0
+        self.odometry = sensors_mod.Odometry(self.physics.poses, resolution)
+        self.step_count = 0
+
+    @property
+    def n_worlds(self):
+        return len(self.worlds)
+
+    @property
+    def time(self):
+        """Simulated time since reset, s."""
+        return self.step_count * self.dt
+
+    def _noise(self, name, n):
+        """Standard normals (B, n) of stream ``name`` at this step, or None with noise off."""
+        if not self.config.noise:
+            return None
+        return self.streams.normal(name, self.step_count, n)
+
+    def observe(self):
+        """The observation dict at the current step (keys in the module docstring)."""
+        cfg = self.config
+        poses = self.physics.poses.copy()
+        obs = {
+            "pose": poses,
+            "odometry": self.odometry.pose.copy(),
+            "encoders": self.odometry.readings.copy(),
+            "contact": self.physics.contact.copy(),
+            "time": self.time,
+        }
+        if cfg.ir:
+            origins, angles = sensors_mod.ir_rays(poses)
+            dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE)
+            noise = self._noise("ir", 8)
+            obs["ir"] = sensors_mod.ir_values(dist, None if noise is None else cfg.ir_noise * noise)
+        if cfg.ground:
+            points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
+            refl = sensors_mod.floor_reflectance(self.lines, self.line_world, self.floor, points, cfg.ground_spot)
+            noise = self._noise("ground", 3)
+            obs["ground"] = sensors_mod.ground_values(refl, None if noise is None else cfg.ground_noise * noise)
+        if cfg.lidar:
+            ranges = raycast.cast_fan(self.geometry, poses[:, :2], poses[:, 2], cfg.lidar_beams,
+                                      cfg.lidar_fov, cfg.lidar_range)
+            noise = self._noise("lidar", cfg.lidar_beams)
+            obs["lidar"] = sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise, cfg.lidar_noise)
+        return obs
+
+    def step(self, wheels, active=None):
+        """Apply wheel speeds (B, 2) rad/s (clamped to +/-6.28) for one control step.
+
+        ``active`` (B,) bool selects the worlds that move (finished ones stay
+        put). Returns the new observation.
+        """
+        wheels = np.asarray(wheels, dtype=float)
+        if wheels.shape != (self.n_worlds, 2):
+            raise ValueError(f"wheels must have shape ({self.n_worlds}, 2), got {wheels.shape}")
+        if not np.all(np.isfinite(wheels)):
+            raise ValueError("wheel speeds must be finite")
+        old = self.physics.poses.copy()
+        self.physics.step(wheels, active)
+        self.step_count += 1
+        slip = None
+        if self.config.noise and self.config.odometry_noise > 0:
+            slip = self.config.odometry_noise * self.streams.normal("odometry", self.step_count, 2)
+        self.odometry.update(old, self.physics.poses, slip)
+        return self.observe()
+
