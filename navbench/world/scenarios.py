@@ -91,12 +91,12 @@ def wall_room():
 def dense():
     """A 3 m x 3 m room densely cluttered with a staggered grid of pillars and boxes."""
     obstacles, circles = [], []
-    for j, y in enumerate(np.arange(0.35, 2.8, 0.4)):
-        for i, x in enumerate(np.arange(0.35 + 0.2 * (j % 2), 2.8, 0.4)):
+    for j, y in enumerate(np.arange(0.3, 2.8, 0.33)):
+        for i, x in enumerate(np.arange(0.3 + 0.165 * (j % 2), 2.8, 0.33)):
             if (i + j) % 3 == 0:
-                circles.append((x, y, 0.07))
+                circles.append((x, y, 0.085))
             else:
-                obstacles.append(affinity.rotate(box(x - 0.08, y - 0.06, x + 0.08, y + 0.06), 30 * (i - j)))
+                obstacles.append(affinity.rotate(box(x - 0.09, y - 0.06, x + 0.09, y + 0.06), 30 * (i - j)))
     return World(walls=[arena_walls(3.0, 3.0)], obstacles=obstacles, circles=circles,
                  start=(0.15, 0.15, np.pi / 4), goal=(2.85, 2.85), name="dense")
 

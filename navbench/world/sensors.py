@@ -42,7 +42,7 @@ class SensorConfig:
     lidar_noise: float = 0.0043
     encoder_resolution: float = epuck.ENCODER_RESOLUTION
     odometry_noise: float = 0.0
-    ground_spot: float = 0.003
+    ground_spot: float = 0.002
 
     def __post_init__(self):
         for name in ("ir_noise", "ground_noise", "lidar_noise", "encoder_resolution",
@@ -159,7 +159,7 @@ class Odometry:
         if slip is not None:
             wheel = wheel * (1.0 + slip)
         self.angles += wheel
-        readings = self.angles
+        readings = self.angles.copy()
         if self.resolution > 0:
             readings = np.round(self.angles / self.resolution) * self.resolution
         inc = readings - self.readings

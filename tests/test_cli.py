@@ -1,0 +1,73 @@
+"""The command line: drawing worlds, listing scenarios, one-line errors with exit code 2."""
+
+import subprocess
+import sys
+
+import pytest
+
+from navbench import World, random_world
+from navbench.cli import main
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_world_draws_a_png_and_exports_geojson(tmp_path, capsys):
+    png, geo = tmp_path / "w.png", tmp_path / "w.geojson"
+    code, out, _ = run(["world", "--world-seed", "3", "--clutter", "0.2", "--size", "3", "4",
+                        "--out", str(png), "--export", str(geo)], capsys)
+    assert code == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    world = World.from_geojson(geo)
+    assert world.hash == random_world(3, size=(3.0, 4.0), clutter=0.2).hash
+    assert world.hash in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.geojson", "w.png"]
+
+
+def test_world_from_scenario_and_file(tmp_path, capsys):
+    geo = tmp_path / "u.geojson"
+    assert run(["world", "--scenario", "u_trap", "--out", str(tmp_path / "a.png"), "--export", str(geo)], capsys)[0] == 0
+    assert run(["world", "--world", str(geo), "--out", str(tmp_path / "b.png")], capsys)[0] == 0
+
+
+@pytest.mark.parametrize(
+    "argv,fragment",
+    [
+        (["world", "--size", "101", "5", "--out", "x.png"], "100 m"),
+        (["world", "--clutter", "0.9", "--out", "x.png"], "clutter"),
+        (["world", "--clutter", "nan", "--out", "x.png"], "clutter"),
+        (["world", "--scenario", "nope", "--out", "x.png"], "unknown scenario"),
+        (["world", "--scenario", "dense", "--world-seed", "3", "--out", "x.png"], "cannot be combined"),
+        (["world", "--world", "missing.geojson", "--out", "x.png"], "missing.geojson"),
+        (["world", "--out", "x.jpg"], ".png"),
+        (["world", "--out", "no/such/dir/x.png"], "does not exist"),
+        (["world"], "--out"),
+        (["world", "--world-seed", "-3", "--out", "x.png"], "seed"),
+        (["bogus"], "invalid choice"),
+        ([], "COMMAND"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_nothing_written(argv, fragment, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(argv, capsys)
+    assert code == 2
+    assert fragment in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_scenarios_lists_one_line_each(capsys):
+    code, out, _ = run(["scenarios"], capsys)
+    assert code == 0
+    lines = out.strip().splitlines()
+    assert {line.split()[0] for line in lines} >= {"empty_room", "u_trap", "enclosed_goal", "line_track"}
+
+
+def test_console_entry_point_runs():
+    proc = subprocess.run([sys.executable, "-m", "navbench", "world", "--size", "500", "5", "--out", "x.png"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "500" in proc.stderr

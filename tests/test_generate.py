@@ -1,0 +1,120 @@
+"""The seeded world generator: determinism, clutter, gaps, reachable start and goal."""
+
+import numpy as np
+import pytest
+import shapely
+from scipy import ndimage
+from shapely.geometry import Point
+
+from navbench import WorldError, random_world
+from navbench.world.epuck import BODY_RADIUS
+
+
+def clutter_of(world, size):
+    area = sum(o.area for o in world.obstacles) + np.pi * np.sum(world.circles[:, 2] ** 2)
+    return area / (size[0] * size[1])
+
+
+def solids(world):
+    discs = [Point(x, y).buffer(r, quad_segs=32) for x, y, r in world.circles]
+    return list(world.obstacles) + discs
+
+
+def same_world(a, b):
+    return (
+        np.array_equal(a.segments, b.segments)
+        and np.array_equal(a.circles, b.circles)
+        and a.start == b.start
+        and a.goal == b.goal
+        and a.hash == b.hash
+    )
+
+
+def test_same_seed_same_world_bit_for_bit():
+    assert same_world(random_world(11, clutter=0.2), random_world(11, clutter=0.2))
+
+
+def test_world_depends_on_every_parameter():
+    base = random_world(11, clutter=0.2)
+    for other in (random_world(12, clutter=0.2), random_world(11, clutter=0.21),
+                  random_world(11, clutter=0.2, min_gap=0.12), random_world(11, clutter=0.2, size=(5.0, 5.1)),
+                  random_world(11, clutter=0.2, shapes=("circle", "box"))):
+        assert not same_world(base, other)
+
+
+@pytest.mark.parametrize("size", [(1.0, 1.0), (2.0, 3.0), (5.0, 5.0), (1.0, 20.0), (20.0, 20.0)])
+@pytest.mark.parametrize("clutter", [0.0, 0.05, 0.15, 0.3])
+def test_clutter_within_tolerance(size, clutter):
+    world = random_world(5, size=size, clutter=clutter)
+    assert abs(clutter_of(world, size) - clutter) <= 0.02
+    xmin, ymin, xmax, ymax = world.bounds
+    assert (xmin, ymin, xmax, ymax) == pytest.approx((-0.05, -0.05, size[0] + 0.05, size[1] + 0.05))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_obstacles_keep_the_minimum_gap(seed):
+    world = random_world(seed, size=(4.0, 4.0), clutter=0.3, min_gap=0.1)
+    parts = np.array(solids(world), dtype=object)
+    for i, part in enumerate(parts):
+        others = np.delete(parts, i)
+        assert shapely.distance(others, part).min() >= 0.1 - 1e-6
+        assert shapely.distance(world.walls[0], part) >= 0.1 - 1e-6
+
+
+def _component_of(free, point, res):
+    labels, _ = ndimage.label(free)
+    j, i = int(point[1] // res), int(point[0] // res)
+    return labels, labels[j, i]
+
+
+@pytest.mark.parametrize("seed,clutter", [(0, 0.05), (1, 0.15), (2, 0.25), (3, 0.3)])
+def test_start_and_goal_are_reachable(seed, clutter):
+    """Independent check: rasterise the solid, erode by the body with a distance transform."""
+    size = (4.0, 3.0)
+    world = random_world(seed, size=size, clutter=clutter)
+    res = 0.005
+    xs = (np.arange(int(size[0] / res)) + 0.5) * res
+    ys = (np.arange(int(size[1] / res)) + 0.5) * res
+    gx, gy = np.meshgrid(xs, ys)
+    solid = world.inside_solid(np.c_[gx.ravel(), gy.ravel()]).reshape(gx.shape)
+    padded = np.pad(~solid, 1, constant_values=False)  # the walls lie just outside
+    free = (ndimage.distance_transform_edt(padded) * res)[1:-1, 1:-1] > BODY_RADIUS + res
+    labels, start_label = _component_of(free, world.start, res)
+    assert start_label > 0
+    assert labels[int(world.goal[1] // res), int(world.goal[0] // res)] == start_label
+    assert world.clearance([world.start[:2], world.goal])[0] > BODY_RADIUS
+    assert -np.pi <= world.start[2] <= np.pi
+
+
+def test_shapes_are_all_drawn():
+    world = random_world(0, size=(8.0, 8.0), clutter=0.15)
+    assert len(world.circles) > 0
+    assert len(world.obstacles) > 10
+    assert all(o.is_valid for o in world.obstacles)
+
+
+@pytest.mark.parametrize(
+    "kwargs,fragment",
+    [
+        ({"size": (150.0, 5.0)}, "over the 100 m limit"),
+        ({"size": (5.0, float("nan"))}, "finite"),
+        ({"clutter": 0.9}, "clutter"),
+        ({"clutter": -0.1}, "clutter"),
+        ({"min_gap": 0.05}, "min_gap"),
+        ({"shapes": ("triangle",)}, "triangle"),
+    ],
+)
+def test_bad_requests_raise_clear_errors(kwargs, fragment):
+    with pytest.raises(WorldError, match=fragment):
+        random_world(0, **kwargs)
+
+
+def test_negative_seed_is_refused():
+    with pytest.raises(WorldError, match="seed"):
+        random_world(-1)
+
+
+def test_impossible_request_fails_after_bounded_attempts():
+    with pytest.raises(WorldError, match="after 3 attempts"):
+        random_world(0, size=(1.0, 1.0), clutter=0.3, min_gap=0.5, max_attempts=3)
+

@@ -1,0 +1,113 @@
+"""The e-puck in pymunk: speeds, contacts that stay physical, batch independence."""
+
+import numpy as np
+import pytest
+
+from navbench import random_world
+from navbench.world.epuck import BODY_RADIUS
+from navbench.world.physics import BatchPhysics
+from navbench.world.scenarios import scenario
+from navbench.world.sim import DEFAULT_SUBSTEPS, Simulation
+
+DT = 0.032
+
+
+def drive(world, wheels, steps):
+    phys = BatchPhysics([world], DT, DEFAULT_SUBSTEPS)
+    poses = []
+    for _ in range(steps):
+        phys.step(np.array([wheels], dtype=float))
+        poses.append(phys.poses[0].copy())
+    return np.array(poses)
+
+
+def test_full_speed_straight_is_0_1256_m_per_s():
+    poses = drive(scenario("empty_room"), [6.28, 6.28], 60)
+    speed = (poses[-1, 0] - poses[9, 0]) / (50 * DT)
+    assert speed == pytest.approx(0.1256, rel=1e-3)
+    assert np.abs(poses[:, 1] - 2.5).max() < 1e-9
+
+
+def test_spin_is_4_83_rad_per_s_counter_clockwise():
+    poses = drive(scenario("empty_room"), [-6.28, 6.28], 60)
+    rate = (poses[-1, 2] - poses[9, 2]) / (50 * DT)
+    assert rate == pytest.approx(2 * 0.02 * 6.28 / 0.052, rel=1e-3)
+    assert rate == pytest.approx(4.83, abs=0.005)
+    assert np.hypot(poses[:, 0] - 2.5, poses[:, 1] - 2.5).max() < 1e-6
+
+
+def test_wheel_speeds_are_clamped():
+    fast = drive(scenario("empty_room"), [100.0, 100.0], 40)
+    limit = drive(scenario("empty_room"), [6.28, 6.28], 40)
+    np.testing.assert_array_equal(fast, limit)
+
+
+def _ramming_commands(rng, steps, n):
+    """Mostly full speed ahead, with random turns and reversals every ~2 s."""
+    cmds = np.empty((steps, n, 2))
+    block = 60
+    for k in range(0, steps, block):
+        c = np.where(rng.random((n, 1)) < 0.6, 6.28, rng.uniform(-6.28, 6.28, (n, 2)))
+        cmds[k : k + block] = c
+    return cmds
+
+
+def test_ramming_walls_for_minutes_stays_physical():
+    worlds = [random_world(s, size=(2.0, 2.0), clutter=0.25) for s in range(4)]
+    worlds += [scenario("dense"), scenario("circle_room"), scenario("wall_room"), scenario("u_trap")]
+    sim = Simulation(worlds, sensors=_no_sensors())
+    steps = int(180 / DT)  # three simulated minutes
+    cmds = _ramming_commands(np.random.default_rng(7), steps, len(worlds))
+    worst = np.zeros(len(worlds))
+    contacts = np.zeros(len(worlds))
+    for k in range(steps):
+        obs = sim.step(cmds[k])
+        pose = obs["pose"]
+        assert np.all(np.isfinite(pose))
+        contacts += obs["contact"]
+        if k % 2 == 0:
+            for b, w in enumerate(worlds):
+                xmin, ymin, xmax, ymax = w.bounds
+                assert xmin < pose[b, 0] < xmax and ymin < pose[b, 1] < ymax
+                clearance = w.clearance(pose[b : b + 1, :2])[0]
+                worst[b] = max(worst[b], BODY_RADIUS - clearance)
+    assert worst.max() < 1e-3, worst
+    assert (contacts > 100).all(), "the robots must really have been pressed against walls"
+
+
+def _no_sensors():
+    from navbench.world.sensors import SensorConfig
+
+    return SensorConfig(ir=False, ground=False, lidar=False)
+
+
+def test_contact_flag_when_pressed_against_a_wall():
+    world = scenario("empty_room")
+    sim = Simulation([world], sensors=_no_sensors())
+    obs = sim.observe()
+    assert not obs["contact"][0]
+    for _ in range(int(25 / DT)):  # 2.5 m to the wall at 0.1256 m/s
+        obs = sim.step(np.array([[6.28, 6.28]]))
+    assert obs["contact"][0]
+    assert obs["pose"][0, 0] == pytest.approx(5.0 - BODY_RADIUS, abs=1e-3)
+
+
+def test_a_world_moves_the_same_alone_and_in_a_batch():
+    a, b, c = random_world(1, clutter=0.2), scenario("dense"), random_world(2, clutter=0.1)
+    rng = np.random.default_rng(3)
+    cmds = _ramming_commands(rng, 400, 3)
+    alone = BatchPhysics([a], DT, DEFAULT_SUBSTEPS)
+    batch = BatchPhysics([b, a, c], DT, DEFAULT_SUBSTEPS)
+    for k in range(400):
+        alone.step(cmds[k, 1:2])
+        batch.step(cmds[k])
+        assert np.array_equal(alone.poses[0], batch.poses[1])
+
+
+def test_inactive_worlds_stay_put():
+    world = scenario("empty_room")
+    phys = BatchPhysics([world, world], DT, DEFAULT_SUBSTEPS)
+    for _ in range(20):
+        phys.step(np.full((2, 2), 6.28), active=np.array([True, False]))
+    assert phys.poses[0, 0] > 2.55
+    np.testing.assert_array_equal(phys.poses[1], world.start)

@@ -1,0 +1,153 @@
+"""Sensor models in the batch engine: IR, ground, lidar, odometry, noise streams."""
+
+import numpy as np
+import pytest
+
+from navbench import World, random_world
+from navbench.world import noise
+from navbench.world.epuck import BODY_RADIUS, IR_POSES
+from navbench.world.geometry import arena_walls
+from navbench.world.scenarios import scenario
+from navbench.world.sensors import SensorConfig
+from navbench.world.sim import Simulation
+
+QUIET = SensorConfig(noise=False, lidar=True)
+
+
+def room(start, size=(1.0, 1.0), **kw):
+    return World(walls=[arena_walls(*size)], start=start, **kw)
+
+
+def test_ir_reads_the_webots_table_facing_a_wall():
+    # ps0/ps7 sit 3.0 cm ahead of the centre; with the wall 1 cm ahead of ps7's
+    # origin along its ray the reading is the table value at 0.01 m (1465.73).
+    heading = IR_POSES[7, 2]
+    x_sensor = 0.030 * np.cos(0.0) - 0.010 * np.sin(0.0)
+    d = 0.01
+    x = 1.0 - x_sensor - d * np.cos(heading)
+    sim = Simulation([room((x, 0.5, 0.0))], sensors=QUIET)
+    ir = sim.observe()["ir"][0]
+    assert ir[7] == pytest.approx(1465.73, rel=1e-9)
+    assert ir[3] == pytest.approx(67.19) and ir[4] == pytest.approx(67.19)
+
+
+def test_ir_touching_a_wall_never_reads_4095():
+    # The origins sit inside the body: touching head-on, ps0/ps7 see the wall
+    # 7 mm / cos(17.2 deg) = 7.3 mm away (raw ~1820); ps1/ps6 15 mm / cos(45.9 deg) = 21.6 mm.
+    sim = Simulation([room((1.0 - BODY_RADIUS, 0.5, 0.0))], sensors=QUIET)
+    ir = sim.observe()["ir"][0]
+    assert 1700 < ir[0] < 2000 and 1700 < ir[7] < 2000
+    assert 234.93 < ir[1] < 383.84 and 234.93 < ir[6] < 383.84
+
+
+def test_ir_noise_is_relative_and_seeded():
+    world = room((0.95, 0.5, 0.0))
+    a = Simulation([world], seeds=[1]).observe()["ir"][0]
+    b = Simulation([world], seeds=[1]).observe()["ir"][0]
+    c = Simulation([world], seeds=[2]).observe()["ir"][0]
+    clean = Simulation([world], sensors=SensorConfig(noise=False)).observe()["ir"][0]
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert np.all(np.abs(a - clean) < 0.3 * clean)
+
+
+def test_ground_sensors_straddle_the_black_line():
+    world = scenario("line_track")  # the start is on the line, heading along it
+    gs = Simulation([world], sensors=QUIET).observe()["ground"][0]
+    assert gs[1] == pytest.approx(300.0)
+    white = 1000 - 700 * (0.0033 / 0.92) / 0.016
+    assert gs[0] == pytest.approx(white) and gs[2] == pytest.approx(white)
+    assert 840 < white < 846
+
+
+def test_ground_reading_blends_across_a_line_edge():
+    from shapely.geometry import LineString
+
+    from navbench.world.geometry import FloorLine
+
+    values = []
+    for offset in np.linspace(-0.02, 0.02, 41):
+        world = room((0.5, 0.5, 0.0), lines=[FloorLine(LineString([(0.2, 0.5 + offset), (0.9, 0.5 + offset)]))])
+        values.append(Simulation([world], sensors=QUIET).observe()["ground"][0, 1])
+    values = np.array(values)
+    assert values.min() == pytest.approx(300.0) and values.max() > 840
+    centre = np.argmin(values)
+    assert np.all(np.diff(values[: centre + 1]) <= 1e-9) and np.all(np.diff(values[centre:]) >= -1e-9)
+    assert ((values > 301) & (values < 840)).sum() >= 4  # a graded edge, not a step
+
+
+def test_lidar_beam_order_and_ranges():
+    n = 8
+    sim = Simulation([room((0.3, 0.6, 0.0))], sensors=SensorConfig(noise=False, lidar=True, lidar_beams=n))
+    ranges = sim.observe()["lidar"][0]
+    half = np.pi / n  # beams sit half a beam off the axes
+    assert ranges[n // 2] == pytest.approx(min(0.7 / np.cos(half), 0.4 / np.sin(half)))  # ahead (+x)
+    assert ranges[n // 4] == pytest.approx(min(0.4 / np.cos(half), 0.3 / np.sin(half)))  # left (+y)
+    assert ranges[0] == pytest.approx(min(0.3 / np.cos(half), 0.6 / np.sin(half)))  # behind
+
+
+def test_lidar_out_of_range_returns_max_range_and_noise_stays_in_range():
+    sim = Simulation([scenario("empty_room")], sensors=SensorConfig(lidar=True, lidar_range=1.5))
+    for _ in range(3):
+        ranges = sim.step(np.zeros((1, 2)))["lidar"][0]
+        np.testing.assert_array_equal(ranges, 1.5)
+    sim = Simulation([room((0.5, 0.5, 0.0))], sensors=SensorConfig(lidar=True))
+    ranges = sim.observe()["lidar"][0]
+    assert np.all((ranges >= 0) & (ranges <= 1.5)) and np.all(ranges < 1.0)
+
+
+def test_odometry_tracks_the_true_pose_and_drifts_with_slip():
+    world = scenario("empty_room")
+    exact = Simulation([world], sensors=SensorConfig(noise=False, ir=False, ground=False))
+    webots = Simulation([world], sensors=SensorConfig(ir=False, ground=False))
+    slippy = Simulation([world], sensors=SensorConfig(ir=False, ground=False, odometry_noise=0.1))
+    cmd = np.array([[6.28, 4.0]])
+    for _ in range(300):
+        obs_e, obs_w, obs_s = exact.step(cmd), webots.step(cmd), slippy.step(cmd)
+    err = lambda o: np.hypot(*(o["odometry"][0, :2] - o["pose"][0, :2]))
+    assert err(obs_e) < 2e-3  # 1.1 m of arc: dead reckoning within 0.2 %
+    assert err(obs_w) < 5e-3
+    assert err(obs_s) > 5 * err(obs_w)
+    assert np.all(np.abs(obs_w["encoders"] / (2 * np.pi / 1000) - np.round(obs_w["encoders"] / (2 * np.pi / 1000))) < 1e-6)
+
+
+def test_a_world_senses_the_same_alone_and_in_a_batch():
+    a = random_world(4, clutter=0.2)
+    mates = [scenario("dense"), a, random_world(5, clutter=0.1), scenario("line_track")]
+    cfg = SensorConfig(lidar=True, odometry_noise=0.02)
+    alone = Simulation([a], seeds=[9], sensors=cfg)
+    batch = Simulation(mates, seeds=[1, 9, 2, 3], sensors=cfg)
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        cmd = rng.uniform(-6.28, 6.28, (4, 2))
+        oa, ob = alone.step(cmd[1:2]), batch.step(cmd)
+        for key in ("pose", "odometry", "encoders", "ir", "ground", "lidar", "contact"):
+            np.testing.assert_array_equal(oa[key][0], ob[key][1], err_msg=key)
+
+
+def test_noise_streams_are_pure_functions_of_key_step_and_index():
+    keys = np.array([noise.stream_key("w", 1, 2, "ir"), noise.stream_key("w", 1, 3, "ir")])
+    np.testing.assert_array_equal(noise.normal(keys, 7, 8), noise.normal(keys, 7, 8))
+    np.testing.assert_array_equal(noise.normal(keys[1:], 7, 8)[0], noise.normal(keys, 7, 8)[1])
+    assert not np.array_equal(noise.normal(keys, 7, 8)[0], noise.normal(keys, 8, 8)[0])
+    assert noise.stream_key("w", 1, 2, "ir") != noise.stream_key("w", 1, 2, "lidar")
+
+
+def test_noise_statistics():
+    keys = np.array([noise.stream_key("stats", i) for i in range(50)])
+    u = np.concatenate([noise.uniform(keys, s, 200).ravel() for s in range(20)])
+    z = np.concatenate([noise.normal(keys, s, 200).ravel() for s in range(20)])
+    assert u.min() > 0 and u.max() < 1
+    assert abs(u.mean() - 0.5) < 0.005 and abs(u.var() - 1 / 12) < 0.002
+    assert abs(z.mean()) < 0.01 and abs(z.std() - 1) < 0.01
+    assert abs(np.mean(z**4) - 3) < 0.1
+    assert abs(np.corrcoef(z[:-1], z[1:])[0, 1]) < 0.01
+
+
+def test_bad_sensor_settings_are_refused():
+    with pytest.raises(ValueError, match="lidar_beams"):
+        SensorConfig(lidar_beams=0)
+    with pytest.raises(ValueError, match="ir_noise"):
+        SensorConfig(ir_noise=float("nan"))
+    with pytest.raises(ValueError, match="lidar_fov"):
+        SensorConfig(lidar_fov=7.0)
