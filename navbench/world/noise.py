@@ -56,6 +56,10 @@ class Streams:
         self.identities = list(identities)
         self._keys = {}
 
+    def subset(self, members):
+        """The streams of the robots ``members`` (indices into this batch)."""
+        return Streams(self.identities[int(i)] for i in members)
+
     def keys(self, name):
         if name not in self._keys:
             self._keys[name] = np.array(

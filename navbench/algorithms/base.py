@@ -1,0 +1,147 @@
+"""The controller contract.
+
+A controller maps a batch of observations to wheel angular speeds. It sees
+only observations (the table in :mod:`navbench.world.sim`, plus the keys
+below) and keeps per-robot state in explicit arrays with a leading batch axis,
+so B worlds run in lockstep:
+
+=============  ========  ======  =============================================
+key            shape     unit    meaning
+=============  ========  ======  =============================================
+``step``       ()        -       control steps since the start
+``dt``         ()        s       control step
+``start``      (B, 3)    m, rad  the start pose (x, y, theta)
+``goal``       (B, 2)    m       the goal, NaN where the world has none
+=============  ========  ======  =============================================
+
+``act(obs)`` returns ``(wheels (B, 2) rad/s, failed (B,) bool)``: ``failed``
+flags robots whose controller has decided that the task cannot be done
+(Bug2's unreachable goal). Randomness comes from ``rng``, a
+:class:`navbench.world.noise.Streams` keyed like every other noise stream
+(world, world seed, episode seed, stream name), never from global state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import typing
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from navbench.world.epuck import MAX_WHEEL_SPEED
+
+SOURCES = ("study", "Webots", "ours")
+TASKS = ("goal", "coverage", "line", "wall", "avoid", "none")
+
+
+def param(default, unit, source, doc):
+    """A controller parameter: default, unit (``"-"`` if none), source of the default, one-line doc."""
+    assert source in SOURCES, source
+    return field(default=default, metadata={"unit": unit, "source": source, "doc": doc})
+
+
+class ParamError(ValueError):
+    """A bad controller parameter; the message names it."""
+
+
+@dataclass(frozen=True)
+class Params:
+    """Base of every controller's parameters (a frozen dataclass of :func:`param` fields)."""
+
+    @classmethod
+    def from_dict(cls, values, where="params"):
+        """Validated parameters from a mapping: unknown keys get a "did you mean" hint."""
+        values = dict(values or {})
+        names = [f.name for f in dataclasses.fields(cls)]
+        hints = typing.get_type_hints(cls)
+        for key in values:
+            if key not in names:
+                close = difflib.get_close_matches(str(key), names, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                valid = ", ".join(names) or "none"
+                raise ParamError(f"{where}: unknown parameter {key!r}{hint} (valid: {valid})")
+        out = {}
+        for f in dataclasses.fields(cls):
+            if f.name in values:
+                out[f.name] = _coerce(values[f.name], hints[f.name], f"{where}.{f.name}")
+        obj = cls(**out)
+        obj.validate(where)
+        return obj
+
+    def validate(self, where="params"):
+        """Raise :class:`ParamError` for values that make no sense (override to add rules)."""
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not np.isfinite(value):
+                raise ParamError(f"{where}.{f.name}: must be finite, got {value!r}")
+            if f.metadata.get("unit") == "rad/s" and isinstance(value, float) and abs(value) > MAX_WHEEL_SPEED:
+                raise ParamError(f"{where}.{f.name}: wheel speed {value:g} rad/s exceeds +/-{MAX_WHEEL_SPEED}")
+
+    def to_dict(self):
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def describe(cls):
+        """(name, default, unit, source, doc) of every parameter."""
+        return [(f.name, f.default, f.metadata["unit"], f.metadata["source"], f.metadata["doc"])
+                for f in dataclasses.fields(cls)]
+
+
+def _coerce(value, kind, where):
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParamError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ParamError(f"{where}: expected an integer, got {value!r}")
+        return int(value)
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ParamError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if kind is str:
+        if not isinstance(value, str):
+            raise ParamError(f"{where}: expected a string, got {value!r}")
+        return value
+    return value
+
+
+class Controller:
+    """Base class: subclasses set the class attributes and implement :meth:`act`.
+
+    name : registry name; description : one line
+    sensors : the sensors read, a subset of {"ir", "ground", "lidar"} (pose,
+        odometry, encoders and contact are always observed)
+    task : the default task (one of :data:`TASKS`)
+    Params : the parameter dataclass
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    sensors: ClassVar[frozenset] = frozenset()
+    task: ClassVar[str] = "none"
+    Params: ClassVar[type] = Params
+
+    def __init__(self, params=None):
+        self.params = params if isinstance(params, Params) else self.Params.from_dict(params)
+
+    def sensor_settings(self):
+        """Overrides of :class:`navbench.world.sensors.SensorConfig` this controller needs."""
+        return {s: True for s in self.sensors}
+
+    def reset(self, obs, rng):
+        """Start B episodes: allocate per-robot state from the first observation."""
+        self.rng = rng
+
+    def act(self, obs):
+        """Wheel speeds (B, 2) rad/s and the (B,) "cannot be done" flag."""
+        raise NotImplementedError
+
+
+def no_failure(obs):
+    """The all-False failure flag for a batch."""
+    return np.zeros(len(obs["pose"]), dtype=bool)

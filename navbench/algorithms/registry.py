@@ -1,0 +1,78 @@
+"""Controllers by name.
+
+Built-in controllers register themselves when their module is imported; users
+register theirs with :func:`register` or name them as ``package.module:Class``
+(importable by process-pool and cluster workers too).
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+
+from navbench.algorithms.base import Controller
+
+BUILTIN_MODULES = (
+    "navbench.algorithms.constant",
+    "navbench.algorithms.line",
+    "navbench.algorithms.wall",
+    "navbench.algorithms.braitenberg",
+    "navbench.algorithms.vacuum",
+    "navbench.algorithms.bug",
+)
+
+_REGISTRY: dict[str, type] = {}
+_loaded = False
+
+
+class UnknownAlgorithm(ValueError):
+    """An algorithm name that is neither registered nor importable."""
+
+
+def register(cls):
+    """Register a :class:`Controller` subclass under ``cls.name`` (usable as a decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Controller)) or not cls.name:
+        raise TypeError("register() needs a Controller subclass with a name")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def _load_builtins():
+    global _loaded
+    if not _loaded:
+        _loaded = True
+        for module in BUILTIN_MODULES:
+            try:
+                importlib.import_module(module)
+            except ModuleNotFoundError as exc:
+                if exc.name != module:
+                    raise
+
+
+def available():
+    """{name: class} of every registered controller, sorted by name."""
+    _load_builtins()
+    return dict(sorted(_REGISTRY.items()))
+
+
+def get(name):
+    """The controller class for a registered name or a ``package.module:Class`` path."""
+    if isinstance(name, str) and ":" in name:
+        return _import(name)
+    registry = available()
+    if name in registry:
+        return registry[name]
+    close = difflib.get_close_matches(str(name), registry, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise UnknownAlgorithm(f"unknown algorithm {name!r}{hint} (see `navbench algorithms`)")
+
+
+def _import(path):
+    module_name, _, attr = path.partition(":")
+    try:
+        obj = getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError) as exc:
+        raise UnknownAlgorithm(f"cannot import algorithm {path!r} ({exc})") from None
+    if not (isinstance(obj, type) and issubclass(obj, Controller)):
+        raise UnknownAlgorithm(f"{path!r} is not a navbench Controller subclass")
+    return obj

@@ -1,0 +1,239 @@
+"""The episode loop: steps worlds, asks controllers, feeds metrics.
+
+``run_episodes(episodes)`` runs any mix of algorithms, worlds and durations.
+Episodes that need the same sensors share one batch engine; within a batch,
+robots are grouped by controller, all step in lockstep, and finished worlds
+drop out. A run's result never depends on its batch-mates.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from navbench.algorithms import registry
+from navbench.algorithms.base import TASKS
+from navbench.metrics.coverage import THRESHOLDS, CoverageGrid
+from navbench.metrics.motion import MotionMetrics
+from navbench.world import epuck
+from navbench.world.noise import Streams
+from navbench.world.sensors import SensorConfig
+from navbench.world.sim import Simulation
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One run: an algorithm with parameters in a world, for a duration.
+
+    algorithm : registered name or ``package.module:Class``
+    params : controller parameters (validated against its Params)
+    world : :class:`navbench.world.World`
+    seed : episode seed (sensor noise, controller randomness)
+    duration : s of simulated time at most
+    task : goal, coverage, line, wall, avoid or none; None: the algorithm's default
+    goal_tolerance : m, a goal task ends within this distance of the goal
+    standoff : m, the coverage denominator's stand-off from solids
+    noise : sensor and odometry noise on (the Webots levels)
+    trajectory_hz : rate of the recorded trajectory
+    """
+
+    algorithm: str
+    world: object
+    params: dict = field(default_factory=dict)
+    seed: int = 0
+    duration: float = 600.0
+    task: str | None = None
+    goal_tolerance: float = 0.05
+    standoff: float = 0.02
+    noise: bool = True
+    trajectory_hz: float = 10.0
+
+
+@dataclass
+class Result:
+    """What a run produced: scalar metrics, the decimated trajectory, contact onsets."""
+
+    episode: Episode
+    metrics: dict
+    trajectory: np.ndarray  # (T, 4) rows t, x, y, theta
+    contacts: np.ndarray  # (K,) onset times, s
+    coverage_curve: np.ndarray  # (T, 2) rows t, coverage (sampled with the trajectory)
+
+
+def _controller_class(episode):
+    return registry.get(episode.algorithm)
+
+
+def _task(episode, cls):
+    task = episode.task or cls.task
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r} (one of {', '.join(TASKS)})")
+    if task == "goal" and episode.world.goal is None:
+        raise ValueError(f"task 'goal' needs a world with a goal ({episode.world.name} has none)")
+    return task
+
+
+def _sensor_config(controller, noise):
+    settings = {"ir": False, "ground": False, "lidar": False, **controller.sensor_settings()}
+    return SensorConfig(noise=noise, **settings)
+
+
+def run_episodes(episodes, dt=epuck.CONTROL_STEP):
+    """Run episodes; returns one :class:`Result` per episode, in order."""
+    prepared = []
+    for ep in episodes:
+        cls = _controller_class(ep)
+        controller = cls(ep.params)
+        prepared.append((ep, cls, controller, _task(ep, cls), _sensor_config(controller, ep.noise)))
+    results = [None] * len(prepared)
+    by_sensors = {}
+    for i, item in enumerate(prepared):
+        by_sensors.setdefault(item[4], []).append(i)
+    for config, idx in by_sensors.items():
+        for i, res in zip(idx, _run_batch([prepared[i] for i in idx], config, dt)):
+            results[i] = res
+    return results
+
+
+def run_episode(episode, dt=epuck.CONTROL_STEP):
+    """Run one episode (a batch of one)."""
+    return run_episodes([episode], dt)[0]
+
+
+def _run_batch(items, config, dt):
+    episodes = [it[0] for it in items]
+    worlds = [ep.world for ep in episodes]
+    sim = Simulation(worlds, seeds=[ep.seed for ep in episodes], sensors=config, dt=dt)
+    n = len(items)
+    steps = np.array([max(1, int(round(ep.duration / dt))) for ep in episodes])
+    goals = np.array([w.goal if w.goal is not None else (np.nan, np.nan) for w in worlds], dtype=float)
+    starts = np.array([w.start for w in worlds], dtype=float)
+    is_goal_task = np.array([it[3] == "goal" for it in items])
+    groups = _groups(items)
+    obs = _extend(sim.observe(), sim, starts, goals)
+    controller_rng = Streams((w.hash, w.params.get("seed"), ep.seed) for w, ep in zip(worlds, episodes))
+    for key, (controller, members) in groups.items():
+        controller.reset(_subset(obs, members), controller_rng.subset(members))
+    motion = MotionMetrics(obs["pose"], goals, np.array([ep.goal_tolerance for ep in episodes]), dt)
+    coverage = CoverageGrid(worlds, standoff=np.array([ep.standoff for ep in episodes]))
+    coverage.update(obs["pose"][:, :2], obs["pose"][:, :2])
+    thresholds = np.array(THRESHOLDS)
+    t_cov = np.full((n, len(thresholds)), np.nan)
+    failed = np.zeros(n, dtype=bool)
+    end_step = np.full(n, -1)
+    recorder = _Recorder(episodes, dt)
+    recorder.sample(0, obs["pose"], coverage.fraction, np.ones(n, dtype=bool))
+    active = np.ones(n, dtype=bool)
+    start_wall = time.perf_counter()
+    k = 0
+    while active.any():
+        wheels = np.zeros((n, 2))
+        for controller, members in groups.values():
+            w, f = controller.act(_subset(obs, members))
+            wheels[members] = w
+            failed[members] |= np.asarray(f, dtype=bool) & active[members]
+        old = obs["pose"]
+        obs = _extend(sim.step(wheels, active), sim, starts, goals)
+        k += 1
+        t = k * dt
+        motion.update(old, obs["pose"], obs["contact"], t, active)
+        coverage.update(old[:, :2], obs["pose"][:, :2], active)
+        frac = coverage.fraction
+        newly = active[:, None] & np.isnan(t_cov) & (frac[:, None] >= thresholds - 1e-12)
+        t_cov[newly] = t
+        recorder.sample(k, obs["pose"], frac, active)
+        done = active & ((k >= steps) | (is_goal_task & (motion.at_goal(obs["pose"]) | failed)))
+        end_step[done] = k
+        recorder.finish(done, k, obs["pose"], frac)
+        active &= ~done
+    wall = time.perf_counter() - start_wall
+    return [
+        _result(items[b], b, end_step[b] * dt, obs["pose"][b], motion, coverage, t_cov[b], failed[b],
+                recorder, wall / n)
+        for b in range(n)
+    ]
+
+
+def _groups(items):
+    """Controllers by (algorithm, params): {key: (controller, member indices)}."""
+    groups = {}
+    for b, (ep, cls, controller, _, _) in enumerate(items):
+        key = (cls, tuple(sorted(controller.params.to_dict().items())))
+        if key not in groups:
+            groups[key] = (controller, [])
+        groups[key][1].append(b)
+    return {k: (c, np.array(m)) for k, (c, m) in groups.items()}
+
+
+def _extend(obs, sim, starts, goals):
+    obs["step"] = sim.step_count
+    obs["dt"] = sim.dt
+    obs["start"] = starts
+    obs["goal"] = goals
+    return obs
+
+
+def _subset(obs, members):
+    return {k: (v[members] if isinstance(v, np.ndarray) and v.ndim >= 1 else v) for k, v in obs.items()}
+
+
+class _Recorder:
+    """Decimated trajectories and coverage curves at each episode's rate."""
+
+    def __init__(self, episodes, dt):
+        self.dt = dt
+        self.hz = np.array([ep.trajectory_hz for ep in episodes], dtype=float)
+        self.rows = [[] for _ in episodes]
+        self.cov = [[] for _ in episodes]
+        self.last_bin = np.full(len(episodes), -1)
+
+    def sample(self, k, poses, frac, active):
+        bins = np.floor(k * self.dt * self.hz + 1e-9).astype(np.int64)
+        for b in np.flatnonzero(active & (bins > self.last_bin)):
+            self._append(b, k, poses[b], frac[b])
+            self.last_bin[b] = bins[b]
+
+    def finish(self, done, k, poses, frac):
+        for b in np.flatnonzero(done):
+            if not self.rows[b] or self.rows[b][-1][0] != k * self.dt:
+                self._append(b, k, poses[b], frac[b])
+
+    def _append(self, b, k, pose, frac):
+        t = k * self.dt
+        self.rows[b].append((t, pose[0], pose[1], pose[2]))
+        self.cov[b].append((t, frac))
+
+
+def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, wall):
+    ep, cls, controller, task, _ = item
+    reached = not math.isnan(motion.time_to_goal[b])
+    success = None
+    if task == "goal":
+        success = bool(reached)
+    metrics = {
+        "algorithm": cls.name,
+        "task": task,
+        "sim_time_s": float(sim_time),
+        "path_length_m": float(motion.path_length[b]),
+        "turning_rad": float(motion.turning[b]),
+        "collisions": len(motion.onsets[b]),
+        "contact_time_s": float(motion.contact_time[b]),
+        "success": success,
+        "failed_flag": bool(failed),
+        "time_to_goal_s": float(motion.time_to_goal[b]),
+        "coverage": float(coverage.fraction[b]),
+        "final_pose": [float(v) for v in pose],
+        "episode_wall_s": float(wall),
+    }
+    for thr, t in zip(THRESHOLDS, t_cov):
+        metrics[f"t_cov_{int(round(thr * 100))}"] = float(t)
+    return Result(
+        episode=ep,
+        metrics=metrics,
+        trajectory=np.array(recorder.rows[b], dtype=float).reshape(-1, 4),
+        contacts=np.array(motion.onsets[b], dtype=float),
+        coverage_curve=np.array(recorder.cov[b], dtype=float).reshape(-1, 2),
+    )

@@ -1,0 +1,111 @@
+"""Area coverage on a 1 cm grid, batched over worlds.
+
+The grid marks every cell whose centre the body's disc sweeps between
+consecutive poses (an exact capsule test), counted incrementally. The
+denominator, the coverable area, is what the body can sweep from the start
+while keeping ``standoff`` from every solid: the start's component of free
+space eroded by (body radius + standoff), dilated by the body radius.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from navbench.world.epuck import BODY_RADIUS
+from navbench.world.generate import reachable_grid
+from navbench.world.raycast import point_segment_distance
+
+THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
+
+
+def coverable_mask(world, standoff=0.02, resolution=0.01, radius=BODY_RADIUS):
+    """(mask (ny, nx) bool, x0, y0, resolution) of the coverable area of ``world``.
+
+    Cell (j, i) is centred at (x0 + i res, y0 + j res). If the start itself is
+    closer than ``radius + standoff`` to a solid, the nearest free cell's
+    component is used.
+    """
+    free, x0, y0, res = reachable_grid(world, world.bounds, radius + standoff, resolution)
+    labels, n = ndimage.label(free)
+    if n == 0:
+        return np.zeros_like(free), x0, y0, res
+    i = int(round((world.start[0] - x0) / res))
+    j = int(round((world.start[1] - y0) / res))
+    label = labels[np.clip(j, 0, free.shape[0] - 1), np.clip(i, 0, free.shape[1] - 1)]
+    if label == 0:
+        jj, ii = np.nonzero(free)
+        k = np.argmin((jj - j) ** 2 + (ii - i) ** 2)
+        label = labels[jj[k], ii[k]]
+    component = labels == label
+    dist = ndimage.distance_transform_edt(~component) * res
+    return dist <= radius + 1e-9, x0, y0, res
+
+
+class CoverageGrid:
+    """Swept-area grids of B worlds in one flat array (``standoff``: m, scalar or (B,)).
+
+    ``update(p0 (B, 2), p1 (B, 2), active (B,))`` marks the capsule of radius
+    ``radius`` between p0 and p1; ``fraction`` (B,) is the covered share of the
+    coverable area in [0, 1] (NaN where nothing is coverable).
+    """
+
+    def __init__(self, worlds, standoff=0.02, resolution=0.01, radius=BODY_RADIUS):
+        self.radius = radius
+        self.res = resolution
+        masks, origins, shapes = [], [], []
+        standoffs = np.broadcast_to(np.asarray(standoff, dtype=float), (len(worlds),))
+        for w, off in zip(worlds, standoffs):
+            mask, x0, y0, _ = coverable_mask(w, float(off), resolution, radius)
+            masks.append(mask.ravel())
+            origins.append((x0, y0))
+            shapes.append(mask.shape)
+        self.shapes = np.array(shapes, dtype=np.int64).reshape(-1, 2)  # (B, 2) ny, nx
+        self.origins = np.array(origins, dtype=float).reshape(-1, 2)
+        sizes = self.shapes.prod(axis=1)
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self.coverable = np.concatenate(masks) if masks else np.zeros(0, bool)
+        self.covered = np.zeros_like(self.coverable)
+        self.total = np.array([m.sum() for m in masks], dtype=np.int64)
+        self.count = np.zeros(len(masks), dtype=np.int64)
+
+    @property
+    def fraction(self):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.total > 0, self.count / np.maximum(self.total, 1), np.nan)
+
+    def update(self, p0, p1, active=None):
+        """Mark the cells swept from p0 to p1 (m) for robots with ``active``."""
+        idx = np.arange(len(p0)) if active is None else np.flatnonzero(active)
+        if len(idx) == 0:
+            return
+        a, b = p0[idx], p1[idx]
+        r, res = self.radius, self.res
+        lo = np.minimum(a, b) - r
+        hi = np.maximum(a, b) + r
+        org = self.origins[idx]
+        i0 = np.floor((lo - org) / res).astype(np.int64)  # (K, 2) as (x, y) cell indices
+        i1 = np.ceil((hi - org) / res).astype(np.int64)
+        width = int((i1 - i0).max()) + 1
+        offs = np.arange(width)
+        ix = i0[:, 0, None, None] + offs[None, None, :]  # (K, 1, W)
+        iy = i0[:, 1, None, None] + offs[None, :, None]  # (K, W, 1)
+        ny = self.shapes[idx, 0][:, None, None]
+        nx = self.shapes[idx, 1][:, None, None]
+        cx = org[:, 0, None, None] + ix * res
+        cy = org[:, 1, None, None] + iy * res
+        d = point_segment_distance(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
+                                   b[:, 0, None, None], b[:, 1, None, None])
+        hit = (d <= r) & (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        flat = self.offsets[idx][:, None, None] + np.clip(iy, 0, ny - 1) * nx + np.clip(ix, 0, nx - 1)
+        k, _, _ = np.nonzero(hit)
+        cells = flat[hit]
+        new = self.coverable[cells] & ~self.covered[cells]
+        self.covered[cells[new]] = True
+        self.count[idx] += np.bincount(k[new], minlength=len(idx))
+
+    def world_grid(self, b):
+        """(coverable, covered) (ny, nx) masks of world ``b``."""
+        ny, nx = self.shapes[b]
+        sl = slice(self.offsets[b], self.offsets[b] + ny * nx)
+        return self.coverable[sl].reshape(ny, nx), self.covered[sl].reshape(ny, nx)

@@ -1,0 +1,46 @@
+"""Per-step accumulators of motion: path length, contacts, goal reaching (batched)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class MotionMetrics:
+    """Path length (m), contact onsets and contact time (s), first goal reach (s) for B robots.
+
+    goals: (B, 2) m, NaN rows for worlds without a goal; tolerance: m.
+    """
+
+    def __init__(self, poses, goals, tolerance, dt):
+        n = len(poses)
+        self.dt = dt
+        self.goals = np.asarray(goals, dtype=float).reshape(n, 2)
+        self.tolerance = tolerance
+        self.path_length = np.zeros(n)
+        self.contact_time = np.zeros(n)
+        self.onsets = [[] for _ in range(n)]
+        self.in_contact = np.zeros(n, dtype=bool)
+        self.time_to_goal = np.full(n, np.nan)
+        self.turning = np.zeros(n)
+        self._check_goal(poses, 0.0, np.ones(n, dtype=bool))
+
+    def at_goal(self, poses):
+        """(B,) bool: the body centre is within the tolerance of the goal."""
+        d = np.hypot(poses[:, 0] - self.goals[:, 0], poses[:, 1] - self.goals[:, 1])
+        return d <= self.tolerance  # NaN goals compare False
+
+    def _check_goal(self, poses, t, active):
+        reached = active & self.at_goal(poses) & np.isnan(self.time_to_goal)
+        self.time_to_goal[reached] = t
+
+    def update(self, old, new, contact, t, active):
+        """Account one control step ending at time ``t`` (s) for ``active`` robots."""
+        step = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1])
+        self.path_length += np.where(active, step, 0.0)
+        self.turning += np.where(active, np.abs(new[:, 2] - old[:, 2]), 0.0)
+        touching = contact & active
+        self.contact_time += np.where(touching, self.dt, 0.0)
+        for b in np.flatnonzero(touching & ~self.in_contact):
+            self.onsets[b].append(t)
+        self.in_contact = np.where(active, contact, self.in_contact)
+        self._check_goal(new, t, active)
