@@ -1,0 +1,141 @@
+"""Braitenberg obstacle avoidance: the study's Gaussian-weighted lidar rule, and Webots' IR baseline.
+
+``braitenberg_lidar`` follows the study (after the Webots TurtleBot3 sample):
+for every beam i in the window [N/4, N/2) of the scan (from the left side to
+straight ahead) and its mirror j = N - 1 - i, with k = i - N/4 and proximity
+p = 1 - range / max_range,
+
+    left  += c_k (p_i - p_j)        right += c_k (p_j - p_i)
+    c_k = gain * Normal(k; mu = N/4, sigma = N/12)      (integer division, as in C)
+
+so an obstacle on the left speeds the left wheel up and the robot turns right.
+On the e-puck the TurtleBot's 1.5 rad/s base speed becomes ``base_speed`` and
+the lidar is 180 beams over 360 degrees with 1.5 m range (defaults).
+
+Deviations: out-of-range beams read ``max_range`` (proximity 0) instead of
+Webots' inf; wheel speeds are clamped to the e-puck's +/-6.28 rad/s by the
+engine. Escape rule for the symmetric head-on dead-lock (mirror pairs cancel
+and the robot drives straight into the obstacle): when the nearest return
+within ``escape_cone`` of straight ahead is closer than ``escape_distance``,
+the robot spins in place, in the direction of the freer side chosen once per
+encounter, until the front clears.
+
+``braitenberg_ir`` is the Webots default e-puck controller
+(``e-puck_avoid_obstacles.c``): each IR value / 4096 weighs into each wheel,
+wheel = 0.5 * 6.28 + 6.28 * sum(weight * value), clamped to +/-6.28. The same
+head-on escape applies (ps0 and ps7 both above ``escape_threshold``: spin
+towards the freer side until the front sensors clear). Its
+cliff rule (reverse on ground sensors < 500) is left out: navbench floors have
+no cliffs, and it would read black floor lines as cliffs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from navbench.algorithms.base import Controller, ParamError, Params, no_failure, param
+from navbench.algorithms.common import spin
+from navbench.algorithms.registry import register
+from navbench.world.epuck import MAX_WHEEL_SPEED
+
+
+def gaussian_coefficients(n_beams, gain=6.0):
+    """(n_beams // 4,) weights c_k = gain * N(k; n/4, n/12), as the Webots sample computes them."""
+    mu, sigma = n_beams // 4, n_beams // 12
+    k = np.arange(n_beams // 4)
+    return gain * np.exp(-((k - mu) ** 2) / (2.0 * sigma**2)) / (sigma * np.sqrt(2 * np.pi))
+
+
+@dataclass(frozen=True)
+class LidarParams(Params):
+    base_speed: float = param(3.14, "rad/s", "ours", "speed of both wheels with nothing in view "
+                              "(the TurtleBot's 1.5 rad/s scaled to the e-puck: same 50 % of a useful top speed)")
+    gain: float = param(6.0, "-", "Webots", "scale of the Gaussian coefficients (TurtleBot3 sample)")
+    beams: int = param(180, "-", "ours", "lidar beams over 360 degrees")
+    max_range: float = param(1.5, "m", "ours", "lidar range")
+    escape_distance: float = param(0.06, "m", "ours", "head-on return closer than this triggers the escape spin")
+    escape_cone: float = param(0.35, "rad", "ours", "half-angle ahead watched by the escape rule")
+
+    def validate(self, where="params"):
+        super().validate(where)
+        if self.beams < 12:
+            raise ParamError(f"{where}.beams: needs at least 12 beams, got {self.beams}")
+        if self.max_range <= 0:
+            raise ParamError(f"{where}.max_range: must be positive, got {self.max_range}")
+
+
+@register
+class BraitenbergLidar(Controller):
+    name = "braitenberg_lidar"
+    description = "the study's Gaussian-weighted mirror-pair lidar Braitenberg avoidance"
+    sensors = frozenset({"lidar"})
+    task = "avoid"
+    Params = LidarParams
+
+    def sensor_settings(self):
+        return {"lidar": True, "lidar_beams": self.params.beams, "lidar_range": self.params.max_range,
+                "lidar_fov": 2 * np.pi}
+
+    def reset(self, obs, rng):
+        super().reset(obs, rng)
+        n = self.params.beams
+        self.coefficients = gaussian_coefficients(n, self.params.gain)
+        self.window = np.arange(n // 4, n // 2)
+        self.mirror = n - 1 - self.window
+        angles = np.pi - (np.arange(n) + 0.5) * 2 * np.pi / n
+        self.front = np.flatnonzero(np.abs(angles) <= self.params.escape_cone)
+        self.escaping = np.zeros(len(obs["pose"]))  # 0: no, +1 spin left, -1 spin right
+
+    def act(self, obs):
+        p = self.params
+        proximity = 1.0 - obs["lidar"] / p.max_range
+        diff = proximity[:, self.window] - proximity[:, self.mirror]  # (B, N/4): left minus right
+        turn = diff @ self.coefficients
+        wheels = np.stack([p.base_speed + turn, p.base_speed - turn], axis=1)
+        head_on = obs["lidar"][:, self.front].min(axis=1) < p.escape_distance
+        left_free = proximity[:, self.window].sum(axis=1) < proximity[:, self.mirror].sum(axis=1)
+        start = head_on & (self.escaping == 0)
+        self.escaping = np.where(start, np.where(left_free, 1.0, -1.0), np.where(head_on, self.escaping, 0.0))
+        wheels = np.where((self.escaping != 0)[:, None], spin(self.escaping, 0.5 * MAX_WHEEL_SPEED), wheels)
+        return wheels, no_failure(obs)
+
+
+#: Webots e-puck_avoid_obstacles weights: (left, right) wheel per sensor ps0..ps7.
+IR_WEIGHTS = np.array([[-1.3, -1.0], [-1.3, -1.0], [-0.5, 0.5], [0.0, 0.0],
+                       [0.0, 0.0], [0.05, -0.5], [-0.75, 0.0], [-0.75, 0.0]])
+
+
+@dataclass(frozen=True)
+class IrParams(Params):
+    base_speed: float = param(3.14, "rad/s", "Webots", "0.5 x 6.28, the sample's cruise speed")
+    scale: float = param(6.28, "rad/s", "Webots", "gain of the weighted IR sum")
+    escape_threshold: float = param(600.0, "raw", "ours", "ps0 and ps7 both above this (head-on, ~1.5 cm) "
+                                    "start the escape spin; 0 disables it")
+
+
+@register
+class BraitenbergIR(Controller):
+    name = "braitenberg_ir"
+    description = "the Webots default e-puck IR Braitenberg avoidance (e-puck_avoid_obstacles)"
+    sensors = frozenset({"ir"})
+    task = "avoid"
+    Params = IrParams
+
+    def reset(self, obs, rng):
+        super().reset(obs, rng)
+        self.escaping = np.zeros(len(obs["pose"]))
+
+    def act(self, obs):
+        p, ir = self.params, obs["ir"]
+        wheels = np.clip(p.base_speed + p.scale * (ir / 4096.0) @ IR_WEIGHTS, -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
+        if p.escape_threshold <= 0:
+            return wheels, no_failure(obs)
+        head_on = np.minimum(ir[:, 0], ir[:, 7]) > p.escape_threshold
+        clear = ir[:, [0, 1, 6, 7]].max(axis=1) < 0.5 * p.escape_threshold
+        left_free = ir[:, [5, 6, 7]].sum(axis=1) < ir[:, [0, 1, 2]].sum(axis=1)
+        start = head_on & (self.escaping == 0)
+        self.escaping = np.where(start, np.where(left_free, 1.0, -1.0), np.where(clear, 0.0, self.escaping))
+        wheels = np.where((self.escaping != 0)[:, None], spin(self.escaping, p.base_speed), wheels)
+        return wheels, no_failure(obs)
