@@ -6,12 +6,15 @@ Bad input is one line on stderr and exit code 2; nothing is half-written.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
 from pathlib import Path
 
 from navbench import __version__
+
+TASKS = ("goal", "coverage", "line", "wall", "avoid", "none")
 
 
 class UsageError(Exception):
@@ -87,6 +90,89 @@ def cmd_scenarios(args):
     return 0
 
 
+def _parse_sets(pairs):
+    """``key=value`` pairs, each value parsed as a YAML scalar."""
+    import yaml
+
+    params = {}
+    for pair in pairs or []:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set {pair!r}: expected key=value")
+        try:
+            value = yaml.safe_load(text) if text else None
+        except yaml.YAMLError:
+            raise UsageError(f"--set {key}: cannot parse value {text!r}") from None
+        if isinstance(value, (dict, list)) or value is None:
+            raise UsageError(f"--set {key}: expected a scalar value, got {text!r}")
+        params[key] = value
+    return params
+
+
+def _json_value(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, list):
+        return [_json_value(v) for v in value]
+    return value
+
+
+def cmd_run(args):
+    import json
+
+    from navbench.algorithms import registry
+    from navbench.episode import Episode, run_episode
+
+    cls = registry.get(args.algorithm)
+    params = cls.Params.from_dict(_parse_sets(args.set), where=cls.name)
+    if not (math.isfinite(args.duration) and 0 < args.duration <= 7 * 24 * 3600):
+        raise UsageError(f"--duration {args.duration:g}: must be a positive number of seconds (at most a week)")
+    for flag, path, suffix in (("--trajectory", args.trajectory, ".parquet"), ("--plot", args.plot, ".png")):
+        if path and not path.lower().endswith(suffix):
+            raise UsageError(f"{flag} {path}: must be a {suffix} file")
+        if path and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
+            raise UsageError(f"{flag} {path}: folder {Path(path).parent} does not exist")
+    world = _world_from_args(args)
+    episode = Episode(args.algorithm, world, params=params.to_dict(), seed=args.seed,
+                      duration=args.duration, task=args.task)
+    result = run_episode(episode)
+    if args.trajectory:
+        import pandas as pd
+
+        table = pd.DataFrame(result.trajectory, columns=["t", "x", "y", "theta"])
+        _atomic_write(args.trajectory, lambda tmp: table.to_parquet(tmp, index=False))
+    if args.plot:
+        from navbench.plot import save_run
+
+        _atomic_write(args.plot, lambda tmp: save_run(result, tmp))
+    metrics = {k: _json_value(v) for k, v in result.metrics.items()}
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        for key, value in metrics.items():
+            print(f"{key:>16}: {value}")
+    return 0
+
+
+def cmd_algorithms(args):
+    from navbench.algorithms import available
+
+    for name, cls in available().items():
+        print(f"{name}: {cls.description} [task {cls.task}; sensors {', '.join(sorted(cls.sensors)) or 'none'}]")
+        for pname, default, unit, source, doc in cls.Params.describe():
+            print(f"    {pname} = {default!r} ({unit}; {source}): {doc}")
+    return 0
+
+
+def _add_world_options(parser):
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--scenario", metavar="NAME", help="a named scenario (see `navbench scenarios`)")
+    source.add_argument("--world", metavar="FILE.geojson", help="a world file")
+    parser.add_argument("--world-seed", type=int, metavar="N", help="seed of a random world (default 0)")
+    parser.add_argument("--clutter", type=float, metavar="F", help="obstacle fraction of a random world")
+    parser.add_argument("--size", type=float, nargs=2, metavar=("W", "H"), help="inside of the room, m")
+
+
 def build_parser():
     parser = _Parser(prog="navbench", description="Fast, reproducible 2D e-puck navigation benchmarks.")
     parser.add_argument("--version", action="version", version=f"navbench {__version__}")
@@ -94,33 +180,47 @@ def build_parser():
     sub.required = True
 
     world = sub.add_parser("world", help="draw a world (random, scenario or GeoJSON) to a PNG")
-    source = world.add_mutually_exclusive_group()
-    source.add_argument("--scenario", metavar="NAME", help="a named scenario (see `navbench scenarios`)")
-    source.add_argument("--world", metavar="FILE.geojson", help="a world file")
-    world.add_argument("--world-seed", type=int, metavar="N", help="seed of a random world (default 0)")
-    world.add_argument("--clutter", type=float, metavar="F", help="obstacle fraction of a random world")
-    world.add_argument("--size", type=float, nargs=2, metavar=("W", "H"), help="inside of the room, m")
+    _add_world_options(world)
     world.add_argument("--out", required=True, metavar="FILE.png", help="picture to write")
     world.add_argument("--export", metavar="FILE.geojson", help="also save the world as GeoJSON")
     world.set_defaults(func=cmd_world)
 
     scen = sub.add_parser("scenarios", help="list the named scenario worlds")
     scen.set_defaults(func=cmd_scenarios)
+
+    run = sub.add_parser("run", help="run one episode of an algorithm and print its metrics")
+    run.add_argument("algorithm", help="a registered name (see `navbench algorithms`) or package.module:Class")
+    _add_world_options(run)
+    run.add_argument("--set", action="append", metavar="KEY=VALUE", help="a controller parameter (repeat)")
+    run.add_argument("--duration", type=float, default=600.0, metavar="S", help="simulated seconds (default 600)")
+    run.add_argument("--seed", type=int, default=0, metavar="N", help="episode seed: noise, controller (default 0)")
+    run.add_argument("--task", choices=TASKS, help="override the algorithm's default task")
+    run.add_argument("--json", action="store_true", help="print one JSON object of metrics only")
+    run.add_argument("--trajectory", metavar="FILE.parquet", help="write the trajectory (t, x, y, theta)")
+    run.add_argument("--plot", metavar="FILE.png", help="draw the path on the world")
+    run.set_defaults(func=cmd_run)
+
+    algs = sub.add_parser("algorithms", help="list algorithms with their parameters")
+    algs.set_defaults(func=cmd_algorithms)
     return parser
 
 
 def main(argv=None):
+    from navbench.algorithms import ParamError, UnknownAlgorithm
     from navbench.world import WorldError
 
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except (UsageError, WorldError) as exc:
+    except (UsageError, WorldError, ParamError, UnknownAlgorithm) as exc:
         print(f"navbench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("navbench: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `navbench algorithms | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -68,3 +68,24 @@ def save_world(world, path, title=None):
         fig.savefig(path, dpi=120)
     finally:
         plt.close(fig)
+
+
+def save_run(result, path):
+    """Write a PNG of a run's path (from its recorded trajectory) on its world."""
+    plt = _pyplot()
+    world = result.episode.world
+    xmin, ymin, xmax, ymax = world.bounds
+    aspect = (ymax - ymin) / max(xmax - xmin, 1e-9)
+    fig, ax = plt.subplots(figsize=(7, max(2.5, min(14, 7 * aspect))))
+    try:
+        draw_world(world, ax)
+        traj = result.trajectory
+        ax.plot(traj[:, 1], traj[:, 2], color="tab:blue", lw=0.8, zorder=6)
+        ax.plot(traj[-1, 1], traj[-1, 2], "o", color="navy", ms=4, zorder=7)
+        m = result.metrics
+        ax.set_title(f"{m['algorithm']} in {world.name}: {m['sim_time_s']:.0f} s, "
+                     f"{m['path_length_m']:.1f} m, {m['collisions']} contacts")
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+    finally:
+        plt.close(fig)
