@@ -367,9 +367,7 @@ def test_full_circle_fan_beam_order(quarter):
 
 
 @pytest.mark.xfail(strict=True, reason="fan_angles(n, fov) is mirror-symmetric only to ~1 ulp, not exactly")
-@settings(max_examples=50, deadline=None)
-@given(quarter=st.integers(2, 2500))
-def test_full_circle_fan_is_exactly_mirror_symmetric(quarter):
-    n = 4 * quarter
+@pytest.mark.parametrize("n", [8, 12, 180, 360])
+def test_full_circle_fan_is_exactly_mirror_symmetric(n):
     a = raycast.fan_angles(n, 2 * math.pi)
     assert np.array_equal(a[::-1], -a)

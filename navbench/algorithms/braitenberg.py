@@ -41,6 +41,19 @@ from navbench.algorithms.registry import register
 from navbench.world.epuck import MAX_WHEEL_SPEED
 
 
+def weighted_sum(values, weights):
+    """sum_k values[:, k] * weights[k], accumulated in a fixed order.
+
+    A BLAS matrix product picks its kernel by matrix size, so its rounding
+    would depend on the batch size; this keeps every robot bit-identical
+    whatever its batch-mates.
+    """
+    total = values[:, 0] * weights[0]
+    for k in range(1, len(weights)):
+        total = total + values[:, k] * weights[k]
+    return total
+
+
 def gaussian_coefficients(n_beams, gain=6.0):
     """(n_beams // 4,) weights c_k = gain * N(k; n/4, n/12), as the Webots sample computes them."""
     mu, sigma = n_beams // 4, n_beams // 12
@@ -92,7 +105,7 @@ class BraitenbergLidar(Controller):
         p = self.params
         proximity = 1.0 - obs["lidar"] / p.max_range
         diff = proximity[:, self.window] - proximity[:, self.mirror]  # (B, N/4): left minus right
-        turn = diff @ self.coefficients
+        turn = weighted_sum(diff, self.coefficients)
         wheels = np.stack([p.base_speed + turn, p.base_speed - turn], axis=1)
         head_on = obs["lidar"][:, self.front].min(axis=1) < p.escape_distance
         left_free = proximity[:, self.window].sum(axis=1) < proximity[:, self.mirror].sum(axis=1)
@@ -129,7 +142,8 @@ class BraitenbergIR(Controller):
 
     def act(self, obs):
         p, ir = self.params, obs["ir"]
-        wheels = np.clip(p.base_speed + p.scale * (ir / 4096.0) @ IR_WEIGHTS, -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
+        drive = weighted_sum((ir / 4096.0)[:, :, None], IR_WEIGHTS)  # (B, 2)
+        wheels = np.clip(p.base_speed + p.scale * drive, -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
         if p.escape_threshold <= 0:
             return wheels, no_failure(obs)
         head_on = np.minimum(ir[:, 0], ir[:, 7]) > p.escape_threshold

@@ -1,0 +1,114 @@
+"""The controller contract, the registry, and every registered controller's determinism."""
+
+import numpy as np
+import pytest
+
+from navbench import random_world
+from navbench.algorithms import ParamError, UnknownAlgorithm, available, get, register
+from navbench.algorithms.base import SOURCES, TASKS, Controller
+from navbench.episode import Episode, run_episode, run_episodes
+from navbench.world.scenarios import scenario
+
+EXPECTED = {"line_simple", "line_modular", "wall_follow", "braitenberg_lidar", "braitenberg_ir", "random",
+            "zigzag", "spiral", "snake", "spiral_rect", "snake_lanes", "bug2", "constant"}
+ALL = sorted(available())
+
+
+def test_every_method_of_the_study_is_registered():
+    assert EXPECTED <= set(ALL)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_controllers_declare_what_they_are(name):
+    cls = get(name)
+    assert cls.name == name and cls.description and cls.task in TASKS
+    assert set(cls.sensors) <= {"ir", "ground", "lidar"}
+    for pname, default, unit, source, doc in cls.Params.describe():
+        assert unit and doc and source in SOURCES, pname
+    cls()  # the defaults validate
+
+
+def test_unknown_names_get_a_suggestion():
+    with pytest.raises(UnknownAlgorithm, match="did you mean 'wall_follow'"):
+        get("wall_folow")
+    with pytest.raises(UnknownAlgorithm, match="cannot import"):
+        get("no_such_pkg.mod:Thing")
+    with pytest.raises(UnknownAlgorithm, match="not a navbench Controller"):
+        get("numpy:ndarray")
+
+
+def test_parameters_are_typed_and_checked():
+    cls = get("wall_follow")
+    with pytest.raises(ParamError, match="did you mean 'max_speed'"):
+        cls.Params.from_dict({"max_sped": 2.0})
+    with pytest.raises(ParamError, match="expected a number"):
+        cls.Params.from_dict({"max_speed": "fast"})
+    with pytest.raises(ParamError, match="exceeds"):
+        cls.Params.from_dict({"max_speed": 9.0})
+    with pytest.raises(ParamError, match="finite"):
+        cls.Params.from_dict({"max_speed": float("nan")})
+    assert cls.Params.from_dict({"max_speed": 2}).max_speed == 2.0
+
+
+def test_user_controller_by_import_path_and_by_registration():
+    path = "tests.plugins.my_controller:Spinner"
+    result = run_episode(Episode(path, scenario("empty_room"), params={"speed": 3.0}, duration=2.0))
+    assert result.metrics["algorithm"] == "spinner"
+    assert abs(result.metrics["turning_rad"] - 2 * 0.02 * 3.0 / 0.052 * 2.0) < 0.1
+    assert result.metrics["path_length_m"] < 1e-3
+    register(get(path))
+    assert "spinner" in available()
+
+
+def test_a_vacuum_run_never_pays_for_a_lidar():
+    from navbench.episode import _sensor_config
+
+    assert not _sensor_config(get("random")(), True).lidar
+    assert _sensor_config(get("braitenberg_lidar")(), True).lidar
+
+
+def world_for(cls):
+    if cls.task == "line":
+        return scenario("line_track_boxes")
+    if cls.task == "goal":
+        return scenario("u_trap")
+    return random_world(3, size=(3.0, 3.0), clutter=0.15)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_determinism_rollout(name):
+    cls = get(name)
+    a = run_episode(Episode(name, world_for(cls), seed=5, duration=20.0))
+    b = run_episode(Episode(name, world_for(cls), seed=5, duration=20.0))
+    np.testing.assert_array_equal(a.trajectory, b.trajectory)
+    assert {k: v for k, v in a.metrics.items() if not k.endswith("_wall_s")} == pytest.approx(
+        {k: v for k, v in b.metrics.items() if not k.endswith("_wall_s")}, nan_ok=True)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_a_run_is_the_same_alone_and_in_a_batch(name):
+    cls = get(name)
+    mine = Episode(name, world_for(cls), seed=2, duration=15.0)
+    mates = [Episode("random", scenario("dense"), seed=1, duration=9.0),
+             Episode(name, random_world(8, size=(2.0, 2.0), clutter=0.1), seed=3, duration=25.0)]
+    alone = run_episode(mine)
+    together = run_episodes([mates[0], mine, mates[1]])[1]
+    np.testing.assert_array_equal(alone.trajectory, together.trajectory)
+    np.testing.assert_array_equal(alone.contacts, together.contacts)
+    assert alone.metrics["coverage"] == together.metrics["coverage"]
+
+
+def test_goal_task_ends_at_the_goal_whatever_the_algorithm():
+    world = scenario("empty_room")
+    from navbench import World
+
+    world = World(walls=world.walls, start=(1.0, 2.5, 0.0), goal=(2.0, 2.5), name="line_up")
+    r = run_episode(Episode("constant", world, task="goal", duration=60.0))
+    assert r.metrics["success"] is True
+    assert r.metrics["time_to_goal_s"] == pytest.approx(r.metrics["sim_time_s"])
+    assert r.metrics["time_to_goal_s"] == pytest.approx((1.0 - 0.05) / 0.1256, abs=0.1)
+
+
+def test_base_class_demands_act():
+    with pytest.raises(NotImplementedError):
+        Controller().act({"pose": np.zeros((1, 3))})
