@@ -39,11 +39,11 @@ def convex_pieces(polygon):
 class RobotSpace:
     """One world's pymunk Space with one e-puck.
 
-    ``substeps`` physics steps of ``dt / substeps`` make one control step; the
-    drive target is re-aimed along the heading at every sub-step.
+    ``substeps`` physics steps of ``dt / substeps`` make one control step.
     """
 
     def __init__(self, world, dt, substeps):
+        self.dt = dt
         self.dt_sub = dt / substeps
         self.substeps = substeps
         space = pymunk.Space()
@@ -76,13 +76,22 @@ class RobotSpace:
         self.space = space
 
     def step(self, v, w):
-        """Advance one control step at forward speed ``v`` (m/s) and yaw rate ``w`` (rad/s)."""
+        """Advance one control step at forward speed ``v`` (m/s) and yaw rate ``w`` (rad/s).
+
+        The control body moves along the chord of the commanded arc (heading at
+        mid-step, speed scaled by sinc), so after the step the robot stands
+        where exact differential-drive kinematics put it, unless a contact
+        held it back.
+        """
         robot, control = self.robot, self.control
+        half_turn = 0.5 * w * self.dt
+        chord = v * (np.sin(half_turn) / half_turn if half_turn != 0.0 else 1.0)
+        mid = robot.angle + half_turn
         control.angular_velocity = w
+        control.velocity = (chord * np.cos(mid), chord * np.sin(mid))
+        step = self.space.step
         for _ in range(self.substeps):
-            angle = robot.angle
-            control.velocity = (v * np.cos(angle), v * np.sin(angle))
-            self.space.step(self.dt_sub)
+            step(self.dt_sub)
 
     def pose(self):
         x, y = self.robot.position
