@@ -36,7 +36,7 @@ def ray_segment_distance(ox, oy, dx, dy, ax, ay, bx, by):
     wx = ax - ox
     wy = ay - oy
     denom = dx * ey - dy * ex
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = (wx * ey - wy * ex) / denom
         s = (wx * dy - wy * dx) / denom
     hit = (denom != 0.0) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
@@ -172,7 +172,8 @@ def fan_angles(n_beams, fov):
     Beam i points at ``fov/2 - (i + 1/2) fov / n``: left to right; for a 360-degree
     fan index 0 points backwards, n/4 left, n/2 ahead, 3n/4 right.
     """
-    return fov / 2.0 - (np.arange(n_beams) + 0.5) * fov / n_beams
+    # (n - 1 - 2i) fov / 2n: beam n-1-i is the exact negation of beam i.
+    return (n_beams - 1 - 2 * np.arange(n_beams)) * (fov / (2.0 * n_beams))
 
 
 def _arc_to_beams(lo, width, n_beams, fov):
