@@ -207,12 +207,13 @@ def build_parser():
 
 def main(argv=None):
     from navbench.algorithms import ParamError, UnknownAlgorithm
+    from navbench.episode import EpisodeError
     from navbench.world import WorldError
 
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except (UsageError, WorldError, ParamError, UnknownAlgorithm) as exc:
+    except (UsageError, WorldError, ParamError, UnknownAlgorithm, EpisodeError) as exc:
         print(f"navbench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -24,6 +24,10 @@ from navbench.world.sensors import SensorConfig
 from navbench.world.sim import Simulation
 
 
+class EpisodeError(ValueError):
+    """An episode that cannot run as specified; the message says why."""
+
+
 @dataclass(frozen=True)
 class Episode:
     """One run: an algorithm with parameters in a world, for a duration.
@@ -70,9 +74,9 @@ def _controller_class(episode):
 def _task(episode, cls):
     task = episode.task or cls.task
     if task not in TASKS:
-        raise ValueError(f"unknown task {task!r} (one of {', '.join(TASKS)})")
+        raise EpisodeError(f"unknown task {task!r} (one of {', '.join(TASKS)})")
     if task == "goal" and episode.world.goal is None:
-        raise ValueError(f"task 'goal' needs a world with a goal ({episode.world.name} has none)")
+        raise EpisodeError(f"task 'goal' needs a world with a goal ({episode.world.name} has none)")
     return task
 
 

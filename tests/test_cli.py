@@ -71,3 +71,63 @@ def test_console_entry_point_runs():
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "500" in proc.stderr
+
+
+def test_run_prints_one_json_object(capsys):
+    import json
+
+    code, out, _ = run(["run", "constant", "--scenario", "empty_room", "--duration", "4", "--json",
+                        "--set", "left=6.28", "--set", "right=6.28"], capsys)
+    assert code == 0
+    metrics = json.loads(out)
+    for key in ("path_length_m", "final_pose", "collisions", "coverage", "success", "time_to_goal_s", "sim_time_s"):
+        assert key in metrics
+    assert metrics["success"] is None and metrics["time_to_goal_s"] is None
+    assert metrics["path_length_m"] == pytest.approx(0.1256 * 4, rel=0.01)
+    assert metrics["sim_time_s"] == pytest.approx(4.0, abs=0.032)
+
+
+def test_run_world_seed_is_the_generator_world_and_writes_files(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    traj, png = tmp_path / "t.parquet", tmp_path / "p.png"
+    code, out, _ = run(["run", "wall_follow", "--world-seed", "4", "--clutter", "0.1", "--size", "2", "2",
+                        "--duration", "5", "--json", "--trajectory", str(traj), "--plot", str(png)], capsys)
+    assert code == 0
+    table = pd.read_parquet(traj)
+    assert list(table.columns) == ["t", "x", "y", "theta"]
+    start = random_world(4, clutter=0.1, size=(2.0, 2.0)).start
+    assert tuple(table.iloc[0][["x", "y", "theta"]]) == pytest.approx(start)
+    assert json.loads(out)["final_pose"] == pytest.approx(list(table.iloc[-1][["x", "y", "theta"]]))
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    "argv,fragment",
+    [
+        (["run", "wal_follow"], "did you mean 'wall_follow'"),
+        (["run", "wall_follow", "--set", "sid=left"], "did you mean 'side'"),
+        (["run", "wall_follow", "--set", "side"], "key=value"),
+        (["run", "wall_follow", "--set", "max_speed=fast"], "max_speed"),
+        (["run", "wall_follow", "--duration", "-5"], "--duration"),
+        (["run", "wall_follow", "--duration", "nan"], "--duration"),
+        (["run", "bug2", "--scenario", "empty_room", "--duration", "1"], "goal"),
+        (["run", "wall_follow", "--trajectory", "t.csv"], ".parquet"),
+    ],
+)
+def test_run_bad_input(argv, fragment, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(argv, capsys)
+    assert code == 2, err
+    assert fragment in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_algorithms_lists_every_controller_with_parameters(capsys):
+    code, out, _ = run(["algorithms"], capsys)
+    assert code == 0
+    for name in ("bug2", "wall_follow", "line_modular", "snake_lanes", "braitenberg_lidar"):
+        assert f"{name}:" in out
+    assert "max_speed = 3.14 (rad/s; ours)" in out
