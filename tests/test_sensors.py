@@ -151,3 +151,20 @@ def test_bad_sensor_settings_are_refused():
         SensorConfig(ir_noise=float("nan"))
     with pytest.raises(ValueError, match="lidar_fov"):
         SensorConfig(lidar_fov=7.0)
+
+
+def test_finished_worlds_keep_their_readings_and_others_are_unaffected():
+    worlds = [scenario("dense"), random_world(6, clutter=0.2), scenario("line_track")]
+    cfg = SensorConfig(lidar=True)
+    full = Simulation(worlds, seeds=[1, 2, 3], sensors=cfg)
+    part = Simulation(worlds, seeds=[1, 2, 3], sensors=cfg)
+    cmd = np.tile([4.0, 5.0], (3, 1))
+    active = np.array([True, False, True])
+    for _ in range(30):
+        a = full.step(cmd)
+        b = part.step(cmd, active=active)
+    for key in ("ir", "ground", "lidar", "pose"):
+        np.testing.assert_array_equal(a[key][active], b[key][active])
+    frozen = Simulation(worlds, seeds=[1, 2, 3], sensors=cfg).observe()
+    np.testing.assert_array_equal(b["pose"][1], frozen["pose"][1])
+    assert "lidar" not in Simulation(worlds, sensors=SensorConfig()).observe()

@@ -28,7 +28,7 @@ import numpy as np
 
 from navbench.world import epuck, raycast
 from navbench.world import sensors as sensors_mod
-from navbench.world.noise import Streams
+from navbench.world.noise import Streams, normal
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
@@ -68,6 +68,9 @@ class Simulation:
         resolution = sensors.encoder_resolution if sensors.noise else 0.0
         self.odometry = sensors_mod.Odometry(self.physics.poses, resolution)
         self.step_count = 0
+        self._subsets = {}
+        widths = {"ir": 8, "ground": 3, "lidar": sensors.lidar_beams}
+        self._last = {k: np.zeros((self.n_worlds, n)) for k, n in widths.items() if getattr(sensors, k)}
 
     @property
     def n_worlds(self):
@@ -78,39 +81,60 @@ class Simulation:
         """Simulated time since reset, s."""
         return self.step_count * self.dt
 
-    def _noise(self, name, n):
-        """Standard normals (B, n) of stream ``name`` at this step, or None with noise off."""
+    def _noise(self, name, n, idx):
+        """Standard normals (K, n) of stream ``name`` at this step for robots ``idx``; None with noise off."""
         if not self.config.noise:
             return None
-        return self.streams.normal(name, self.step_count, n)
+        return normal(self.streams.keys(name)[idx], self.step_count, n)
 
-    def observe(self):
-        """The observation dict at the current step (keys in the module docstring)."""
+    def _subset(self, idx):
+        """Geometry and floor lines of the worlds ``idx`` (cached: the active set changes rarely)."""
+        key = idx.tobytes()
+        if key not in self._subsets:
+            if len(idx) == self.n_worlds:
+                self._subsets = {key: (self.geometry, self.lines, self.line_world, self.floor)}
+            else:
+                remap = np.full(self.n_worlds, -1)
+                remap[idx] = np.arange(len(idx))
+                g = self.geometry
+                segs = remap[g.segment_world] >= 0
+                circs = remap[g.circle_world] >= 0
+                lines = remap[self.line_world] >= 0
+                geometry = raycast.BatchGeometry(len(idx), g.segments[segs], remap[g.segment_world[segs]],
+                                                 g.circles[circs], remap[g.circle_world[circs]])
+                self._subsets = {key: (geometry, self.lines[lines], remap[self.line_world[lines]],
+                                       self.floor[idx])}
+        return self._subsets[key]
+
+    def observe(self, active=None):
+        """The observation dict at the current step (keys in the module docstring).
+
+        With ``active`` (B,) bool, sensors are computed for those worlds only;
+        the others keep their last readings.
+        """
         cfg = self.config
-        poses = self.physics.poses.copy()
-        obs = {
-            "pose": poses,
-            "odometry": self.odometry.pose.copy(),
-            "encoders": self.odometry.readings.copy(),
-            "contact": self.physics.contact.copy(),
-            "time": self.time,
-        }
+        idx = np.arange(self.n_worlds) if active is None else np.flatnonzero(active)
+        geometry, lines, line_world, floor = self._subset(idx)
+        poses = self.physics.poses[idx]
+        obs = self._last
+        obs.update(pose=self.physics.poses.copy(), odometry=self.odometry.pose.copy(),
+                   encoders=self.odometry.readings.copy(), contact=self.physics.contact.copy(), time=self.time)
         if cfg.ir:
             origins, angles = sensors_mod.ir_rays(poses)
-            dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE)
-            noise = self._noise("ir", 8)
-            obs["ir"] = sensors_mod.ir_values(dist, None if noise is None else cfg.ir_noise * noise)
+            dist = raycast.cast_rays_batch(geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE)
+            noise = self._noise("ir", 8, idx)
+            obs["ir"][idx] = sensors_mod.ir_values(dist, None if noise is None else cfg.ir_noise * noise)
         if cfg.ground:
             points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
-            refl = sensors_mod.floor_reflectance(self.lines, self.line_world, self.floor, points, cfg.ground_spot)
-            noise = self._noise("ground", 3)
-            obs["ground"] = sensors_mod.ground_values(refl, None if noise is None else cfg.ground_noise * noise)
+            refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
+            noise = self._noise("ground", 3, idx)
+            obs["ground"][idx] = sensors_mod.ground_values(refl, None if noise is None else cfg.ground_noise * noise)
         if cfg.lidar:
-            ranges = raycast.cast_fan(self.geometry, poses[:, :2], poses[:, 2], cfg.lidar_beams,
+            ranges = raycast.cast_fan(geometry, poses[:, :2], poses[:, 2], cfg.lidar_beams,
                                       cfg.lidar_fov, cfg.lidar_range)
-            noise = self._noise("lidar", cfg.lidar_beams)
-            obs["lidar"] = sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise, cfg.lidar_noise)
-        return obs
+            noise = self._noise("lidar", cfg.lidar_beams, idx)
+            obs["lidar"][idx] = sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise, cfg.lidar_noise)
+        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
 
     def step(self, wheels, active=None):
         """Apply wheel speeds (B, 2) rad/s (clamped to +/-6.28) for one control step.
@@ -130,5 +154,5 @@ class Simulation:
         if self.config.noise and self.config.odometry_noise > 0:
             slip = self.config.odometry_noise * self.streams.normal("odometry", self.step_count, 2)
         self.odometry.update(old, self.physics.poses, slip)
-        return self.observe()
+        return self.observe(active)
 
