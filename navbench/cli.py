@@ -164,6 +164,39 @@ def cmd_algorithms(args):
     return 0
 
 
+def cmd_sweep(args):
+    from navbench.sweep import run_sweep
+
+    if args.resume and args.overwrite:
+        raise UsageError("--resume and --overwrite exclude each other")
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise UsageError(f"--workers {args.workers}: must be between 1 and 1024")
+    counts, _ = run_sweep(args.config, out=args.out, workers=args.workers, resume=args.resume,
+                          overwrite=args.overwrite, quick=args.quick, force=args.force,
+                          progress=not args.no_progress)
+    return 1 if counts["failed"] else 0
+
+
+def cmd_check(args):
+    from navbench.sweep import MAX_HOURS, check
+
+    config, runs, cost, _ = check(args.config, quick=args.quick)
+    print(f"{config.source}: valid; {cost}")
+    if cost.wall_seconds > MAX_HOURS * 3600:
+        print(f"note: over {MAX_HOURS:g} h; `navbench sweep` will need --force")
+    return 0
+
+
+def cmd_report(args):
+    from navbench.sweep import report
+
+    folder = Path(args.folder)
+    if not (folder / "runs.parquet").exists():
+        raise UsageError(f"{folder}: no runs.parquet here (not a finished sweep folder)")
+    report(folder)
+    return 0
+
+
 def _add_world_options(parser):
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--scenario", metavar="NAME", help="a named scenario (see `navbench scenarios`)")
@@ -202,18 +235,41 @@ def build_parser():
 
     algs = sub.add_parser("algorithms", help="list algorithms with their parameters")
     algs.set_defaults(func=cmd_algorithms)
+
+    sweep = sub.add_parser("sweep", help="run a YAML sweep config on all cores")
+    sweep.add_argument("config", help="a sweep config (YAML)")
+    sweep.add_argument("--out", metavar="DIR", help="output folder (default results/<config name>/)")
+    sweep.add_argument("--workers", type=int, metavar="N", help="worker processes (default: all cores)")
+    mode = sweep.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true", help="finish a sweep that stopped; reuse finished runs")
+    mode.add_argument("--overwrite", action="store_true", help="delete the output folder and start again")
+    sweep.add_argument("--quick", action="store_true", help="a reduced version: a few worlds and seeds, short")
+    sweep.add_argument("--force", action="store_true", help="run even if estimated at over 24 hours")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=cmd_sweep)
+
+    chk = sub.add_parser("check", help="validate a sweep config and estimate its cost, writing nothing")
+    chk.add_argument("config", help="a sweep config (YAML)")
+    chk.add_argument("--quick", action="store_true", help="check the reduced version")
+    chk.set_defaults(func=cmd_check)
+
+    rep = sub.add_parser("report", help="rebuild tables and plots of a finished sweep folder")
+    rep.add_argument("folder", metavar="DIR")
+    rep.set_defaults(func=cmd_report)
     return parser
 
 
 def main(argv=None):
     from navbench.algorithms import ParamError, UnknownAlgorithm
     from navbench.episode import EpisodeError
+    from navbench.sweep import SweepError
+    from navbench.sweep.config import ConfigError
     from navbench.world import WorldError
 
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except (UsageError, WorldError, ParamError, UnknownAlgorithm, EpisodeError) as exc:
+    except (UsageError, WorldError, ParamError, UnknownAlgorithm, EpisodeError, ConfigError, SweepError) as exc:
         print(f"navbench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,0 +1,221 @@
+"""Sweeps: a YAML config expanded into runs, executed on all cores, stored so nothing is lost.
+
+``run_sweep(config_path, ...)`` is what ``navbench sweep`` does; ``check`` is
+``navbench check``. See the README for the config schema and the outputs.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import platform
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from navbench.sweep.config import ConfigError, expand, load_config
+from navbench.sweep.executors import EXECUTORS, default_workers, make_batches
+from navbench.sweep.runner import run_batch
+from navbench.sweep.storage import RunStore, atomic_write, write_tables
+
+#: Simulated robot-seconds per wall-clock second per core, measured on the 2-core development machine
+#: (IR sensors, 16 worlds in a batch); a lidar costs about three times more.
+ROBOT_SECONDS_PER_CORE = {"ir": 200.0, "lidar": 70.0}
+BYTES_PER_RUN_SECOND = 40.0  #: trajectory at 1 Hz plus coverage rows, compressed
+MAX_HOURS = 24.0
+
+
+class SweepError(ValueError):
+    """A sweep that cannot start as asked (output folder, resume mismatch, size); exit code 2."""
+
+
+@dataclass
+class Estimate:
+    runs: int
+    robot_seconds: float
+    wall_seconds: float
+    output_bytes: float
+
+    def __str__(self):
+        return (f"{self.runs} runs, {self.robot_seconds:,.0f} simulated robot-seconds, "
+                f"about {_duration(self.wall_seconds)} on {default_workers()} cores, "
+                f"about {self.output_bytes / 1e6:.1f} MB of output")
+
+
+def _duration(seconds):
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def estimate(config, runs, workers=None):
+    """Cost of a run list: simulated robot-seconds, wall time, output size."""
+    from navbench.algorithms import registry
+
+    robot_seconds = sum(r.duration for r in runs)
+    wall = 0.0
+    for r in runs:
+        kind = "lidar" if "lidar" in registry.get(r.algorithm.name).sensors else "ir"
+        wall += r.duration / ROBOT_SECONDS_PER_CORE[kind]
+    wall /= max(1, workers or default_workers())
+    return Estimate(len(runs), robot_seconds, wall, robot_seconds * BYTES_PER_RUN_SECOND * config.trajectory_hz)
+
+
+def check(config_path, quick=False, workers=None):
+    """Validate a config and every world of its expansion: (config, runs, estimate, worlds)."""
+    config = load_config(config_path)
+    runs = expand(config, quick=quick)
+    worlds = _build_worlds(runs)
+    return config, runs, estimate(config, runs, workers), worlds
+
+
+def _build_worlds(runs):
+    """Generate every world of the expansion once, before any run starts: {(label, seed): World}."""
+    worlds = {}
+    for run in runs:
+        key = (run.world.label, run.world_seed)
+        if key not in worlds:
+            try:
+                worlds[key] = run.world.build(run.world_seed)
+            except Exception as exc:
+                raise ConfigError(f"world {run.world.label!r} (world seed {run.world_seed}): {exc}") from None
+    return worlds
+
+
+def default_out(config, quick):
+    return Path("results") / (f"{config.name}-quick" if quick else config.name)
+
+
+def provenance():
+    """Which software stack and machine produced a table."""
+    import numpy
+    import pymunk
+    import shapely
+
+    import navbench
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                                cwd=Path(__file__).resolve().parent).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {
+        "navbench": navbench.__version__, "git_commit": commit, "python": platform.python_version(),
+        "numpy": numpy.__version__, "pymunk": pymunk.version, "shapely": shapely.__version__,
+        "geos": shapely.geos_version_string, "pandas": pd.__version__,
+        "cpu": platform.processor() or platform.machine(), "machine": platform.machine(),
+        "system": platform.system(),
+    }
+
+
+def _prepare_folder(out, config, resume, overwrite):
+    out = Path(out)
+    manifest = out / "manifest.json"
+    if out.exists() and not out.is_dir():
+        raise SweepError(f"{out}: exists and is not a folder")
+    if out.exists() and any(out.iterdir()):
+        if resume:
+            if not manifest.exists():
+                raise SweepError(f"{out}: no manifest.json here, nothing to resume")
+            old = json.loads(manifest.read_text())
+            if old.get("config_hash") != config.hash:
+                raise SweepError(f"{out}: the config changed since this sweep started "
+                                 f"(hash {old.get('config_hash')} -> {config.hash}); use --overwrite or another --out")
+        elif overwrite:
+            shutil.rmtree(out)
+        else:
+            raise SweepError(f"{out}: already exists; use --resume to finish it or --overwrite to start again")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise SweepError(f"{out}: cannot write here ({exc.strerror or exc})") from None
+    return out
+
+
+def _write_manifest(out, config, quick, counts, executor, status):
+    doc = {
+        "config": config.resolved, "config_hash": config.hash, "config_file": config.source, "quick": quick,
+        "status": status, "counts": counts, "executor": executor, "provenance": provenance(),
+    }
+    atomic_write(out / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(doc, indent=1)))
+
+
+def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False, quick=False, force=False,
+              executor="local", progress=True, log=print):
+    """Run a sweep; returns (counts dict, output folder). Raises ConfigError/SweepError for bad input."""
+    config, runs, cost, worlds = check(config_path, quick=quick, workers=workers)
+    if cost.wall_seconds > MAX_HOURS * 3600 and not force:
+        raise SweepError(f"{config.source}: estimated {_duration(cost.wall_seconds)} (over {MAX_HOURS:g} h); "
+                         "pass --force to run it anyway")
+    if executor not in EXECUTORS:
+        raise SweepError(f"unknown executor {executor!r} (one of {', '.join(EXECUTORS)})")
+    out = _prepare_folder(out or default_out(config, quick), config, resume, overwrite)
+    store = RunStore(out)
+    store.ensure()
+    (out / "worlds").mkdir(exist_ok=True)
+    for world in worlds.values():  # so reports and plots need no re-generation
+        target = out / "worlds" / f"{world.hash}.geojson"
+        if not target.exists():
+            atomic_write(target, lambda tmp, w=world: w.to_geojson(tmp))
+    done = store.finished()
+    todo = [r for r in runs if done.get(r.run_id) != "ok"]
+    counts = {"runs": len(runs), "computed": 0, "reused": len(runs) - len(todo), "failed": 0}
+    pool = EXECUTORS[executor](workers)
+    _write_manifest(out, config, quick, counts, {"name": executor, "workers": pool.workers}, "running")
+    log(f"navbench sweep {config.name}: {len(runs)} runs ({counts['reused']} reused), "
+        f"{pool.workers} workers -> {out}")
+    fn = functools.partial(run_batch, trajectory_hz=config.trajectory_hz, coverage_every=config.coverage_every)
+    bar = _progress(len(runs), counts["reused"], progress)
+    try:
+        for records in pool.map(fn, make_batches(todo)):
+            for rec in records:
+                store.save(rec)
+                counts["computed"] += 1
+            bar.update(len(records))
+    finally:
+        bar.close()
+    records = [store.load(r.run_id) for r in runs]
+    counts["failed"] = sum(rec.row["status"] != "ok" for rec in records)
+    write_tables(out, records)
+    report(out, log=log)
+    _write_manifest(out, config, quick, counts, {"name": executor, "workers": pool.workers}, "complete")
+    log(f"runs: {counts['computed']} computed, {counts['reused']} reused, {counts['failed']} failed")
+    return counts, out
+
+
+def _progress(total, initial, enabled):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="run", disable=not enabled, file=sys.stderr,
+                dynamic_ncols=True, smoothing=0.1)
+
+
+def report(out, log=print):
+    """Rebuild summary.csv, paired.csv and the plots from the stored tables, and print the study's tables."""
+    import io
+
+    from navbench.sweep.summary import paired_table, print_study_tables, summary_table
+
+    out = Path(out)
+    runs = pd.read_parquet(out / "runs.parquet")
+    summary = summary_table(runs)
+    paired = paired_table(runs)
+    atomic_write(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))
+    atomic_write(out / "paired.csv", lambda tmp: paired.to_csv(tmp, index=False))
+    from navbench.sweep.plots import write_plots
+
+    write_plots(out, runs, pd.read_parquet(out / "coverage.parquet"), pd.read_parquet(out / "trajectories.parquet"))
+    buf = io.StringIO()
+    print_study_tables(summary, file=buf)
+    if buf.getvalue():
+        log(buf.getvalue().rstrip())
+    return summary

@@ -1,0 +1,377 @@
+"""Sweep configs: safe YAML, a typed and validated schema, and the expansion into runs.
+
+A config names algorithms (with parameters), worlds (scenario names, random
+generator settings, GeoJSON files), seeds and durations; :func:`expand`
+turns it into :class:`RunSpec` rows, each with a ``run_id`` that hashes
+everything that defines the run and nothing about how it is executed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from navbench.algorithms import ParamError, UnknownAlgorithm, registry
+from navbench.algorithms.base import TASKS
+from navbench.world import World, WorldError, random_world
+from navbench.world.generate import MAX_SIDE
+from navbench.world.scenarios import SCENARIOS
+
+TOP_KEYS = ("name", "description", "algorithms", "worlds", "seeds", "duration", "dt", "task",
+            "goal_tolerance", "noise", "standoff", "outputs", "quick")
+WORLD_KINDS = ("scenario", "random", "file")
+WORLD_KEYS = {"scenario": ("scenario", "label"), "file": ("file", "label"),
+              "random": ("random", "world_seeds", "label")}
+RANDOM_KEYS = ("size", "clutter", "min_gap", "obstacle_size", "shapes")
+OUTPUT_KEYS = ("coverage_every", "trajectory_hz")
+QUICK_KEYS = ("worlds", "seeds", "duration")
+
+
+class ConfigError(ValueError):
+    """A bad config; the message names the file and the offending key or value."""
+
+
+def _fail(where, message):
+    raise ConfigError(f"{where}: {message}")
+
+
+def _check_keys(mapping, allowed, where):
+    if not isinstance(mapping, dict):
+        _fail(where, f"expected a mapping, got {type(mapping).__name__}")
+    for key in mapping:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            _fail(where, f"unknown key {key!r}{hint} (valid: {', '.join(allowed)})")
+
+
+def _number(value, where, lo=None, hi=None, integer=False, allow_zero=True):
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or not math.isfinite(value):
+        _fail(where, f"expected {'an integer' if integer else 'a finite number'}, got {value!r}")
+    if lo is not None and (value < lo or (value == lo and not allow_zero)):
+        _fail(where, f"must be {'>' if not allow_zero else '>='} {lo:g}, got {value!r}")
+    if hi is not None and value > hi:
+        _fail(where, f"must be at most {hi:g}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _seed_list(value, where):
+    """``N`` (seeds 0..N-1) or an explicit list of non-negative integers."""
+    if isinstance(value, list):
+        seeds = [_number(v, f"{where}[{i}]", lo=0, integer=True) for i, v in enumerate(value)]
+        if not seeds:
+            _fail(where, "needs at least one seed")
+        if len(set(seeds)) != len(seeds):
+            _fail(where, "seeds must be distinct")
+        return tuple(seeds)
+    count = _number(value, where, lo=1, hi=100_000, integer=True)
+    return tuple(range(count))
+
+
+@dataclass(frozen=True)
+class AlgorithmSpec:
+    """An algorithm with validated parameters (all of them, defaults filled in)."""
+
+    name: str
+    params: dict
+    label: str
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """A world condition: a scenario, a random generator setting, or a GeoJSON file.
+
+    ``world_seeds`` is (None,) for fixed worlds. ``identity`` is what enters
+    the run id (file content, not path).
+    """
+
+    kind: str
+    label: str
+    name: str
+    generator: dict = field(default_factory=dict)
+    path: str | None = None
+    content: str | None = None
+    world_seeds: tuple = (None,)
+
+    @property
+    def identity(self):
+        if self.kind == "scenario":
+            return {"scenario": self.name}
+        if self.kind == "random":
+            return {"random": self.generator}
+        return {"file_sha256": hashlib.sha256(self.content.encode()).hexdigest()}
+
+    def build(self, world_seed):
+        """The world for ``world_seed`` (None for fixed worlds)."""
+        if self.kind == "scenario":
+            return registry_scenario(self.name)
+        if self.kind == "random":
+            return random_world(world_seed, **_generator_kwargs(self.generator))
+        return World.from_geojson(self.content, name=self.name)
+
+
+def registry_scenario(name):
+    from navbench.world.scenarios import scenario
+
+    return scenario(name)
+
+
+def _generator_kwargs(generator):
+    kw = dict(generator)
+    for key in ("size", "obstacle_size"):
+        if key in kw:
+            kw[key] = tuple(kw[key])
+    if "shapes" in kw:
+        kw["shapes"] = tuple(kw["shapes"])
+    return kw
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the expansion; ``identity`` defines it, ``run_id`` hashes it."""
+
+    run_id: str
+    algorithm: AlgorithmSpec
+    world: WorldSpec
+    world_seed: int | None
+    seed: int
+    duration: float
+    dt: float
+    task: str | None
+    goal_tolerance: float
+    noise: bool
+    standoff: float
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A validated sweep config (see the README for the schema)."""
+
+    name: str
+    source: str
+    algorithms: tuple
+    worlds: tuple
+    seeds: tuple
+    duration: float
+    dt: float
+    task: str | None
+    goal_tolerance: float
+    noise: bool
+    standoff: float
+    coverage_every: float
+    trajectory_hz: float
+    quick: dict
+    resolved: dict
+    hash: str
+
+
+def load_config(path):
+    """Read and validate a sweep config file; :class:`ConfigError` names the file and key."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config ({exc.strerror or exc})") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{path}: invalid YAML{where} ({problem})") from None
+    if doc is None:
+        raise ConfigError(f"{path}: the config is empty")
+    return parse_config(doc, str(path), base=path.parent, default_name=path.stem)
+
+
+def parse_config(doc, source="<config>", base=Path("."), default_name="sweep"):
+    """Validate a config mapping (as loaded from YAML)."""
+    _check_keys(doc, TOP_KEYS, source)
+    for key in ("algorithms", "worlds"):
+        if key not in doc:
+            _fail(source, f"missing key {key!r}")
+    name = doc.get("name", default_name)
+    if not isinstance(name, str) or not name or "/" in name:
+        _fail(f"{source}: name", f"expected a file-safe string, got {name!r}")
+    algorithms = _algorithms(doc["algorithms"], f"{source}: algorithms")
+    worlds = _worlds(doc["worlds"], f"{source}: worlds", base)
+    seeds = _seed_list(doc.get("seeds", 1), f"{source}: seeds")
+    duration = _number(doc.get("duration", 600.0), f"{source}: duration", lo=0, hi=30 * 86400, allow_zero=False)
+    dt = _number(doc.get("dt", 0.032), f"{source}: dt", lo=0, hi=1.0, allow_zero=False)
+    task = doc.get("task")
+    if task is not None and task not in TASKS:
+        _fail(f"{source}: task", f"unknown task {task!r} (one of {', '.join(TASKS)})")
+    goal_tolerance = _number(doc.get("goal_tolerance", 0.05), f"{source}: goal_tolerance", lo=0,
+                             hi=10, allow_zero=False)
+    noise = doc.get("noise", True)
+    if not isinstance(noise, bool):
+        _fail(f"{source}: noise", f"expected true or false, got {noise!r}")
+    standoff = _number(doc.get("standoff", 0.02), f"{source}: standoff", lo=0, hi=1.0)
+    outputs = doc.get("outputs", {}) or {}
+    _check_keys(outputs, OUTPUT_KEYS, f"{source}: outputs")
+    coverage_every = _number(outputs.get("coverage_every", 10.0), f"{source}: outputs.coverage_every",
+                             lo=0, hi=86400, allow_zero=False)
+    trajectory_hz = _number(outputs.get("trajectory_hz", 1.0), f"{source}: outputs.trajectory_hz",
+                            lo=0, hi=1 / dt, allow_zero=False)
+    quick = doc.get("quick", {}) or {}
+    _check_keys(quick, QUICK_KEYS, f"{source}: quick")
+    quick = {
+        "worlds": _number(quick.get("worlds", 2), f"{source}: quick.worlds", lo=1, hi=1000, integer=True),
+        "seeds": _number(quick.get("seeds", 1), f"{source}: quick.seeds", lo=1, hi=1000, integer=True),
+        "duration": _number(quick.get("duration", 60.0), f"{source}: quick.duration", lo=0, hi=86400,
+                            allow_zero=False),
+    }
+    if task == "goal":
+        for w in worlds:
+            if w.kind == "scenario" and registry_scenario(w.name).goal is None:
+                _fail(f"{source}: worlds", f"task 'goal' needs worlds with a goal; {w.name!r} has none")
+    resolved = {
+        "name": name,
+        "algorithms": [{"name": a.name, "params": a.params, "label": a.label} for a in algorithms],
+        "worlds": [{"kind": w.kind, "label": w.label, **w.identity,
+                    "world_seeds": list(w.world_seeds)} for w in worlds],
+        "seeds": list(seeds), "duration": duration, "dt": dt, "task": task,
+        "goal_tolerance": goal_tolerance, "noise": noise, "standoff": standoff,
+        "outputs": {"coverage_every": coverage_every, "trajectory_hz": trajectory_hz},
+        "quick": quick,
+    }
+    digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()[:16]
+    return SweepConfig(name, source, algorithms, worlds, seeds, duration, dt, task, goal_tolerance, noise,
+                       standoff, coverage_every, trajectory_hz, quick, resolved, digest)
+
+
+def _algorithms(value, where):
+    if not isinstance(value, list) or not value:
+        _fail(where, "expected a non-empty list of algorithms")
+    out, labels = [], set()
+    for i, item in enumerate(value):
+        here = f"{where}[{i}]"
+        if isinstance(item, str):
+            item = {"name": item}
+        _check_keys(item, ("name", "params", "label"), here)
+        if "name" not in item or not isinstance(item["name"], str):
+            _fail(here, "needs a 'name' (a registered algorithm or package.module:Class)")
+        try:
+            cls = registry.get(item["name"])
+            params = cls.Params.from_dict(item.get("params") or {}, where="params").to_dict()
+        except (UnknownAlgorithm, ParamError) as exc:
+            _fail(here, str(exc))
+        label = item.get("label", item["name"] if ":" not in item["name"] else cls.name)
+        if not isinstance(label, str) or label in labels:
+            _fail(f"{here}.label", f"labels must be distinct strings; {label!r} is repeated or invalid")
+        labels.add(label)
+        out.append(AlgorithmSpec(item["name"], params, label))
+    return tuple(out)
+
+
+def _worlds(value, where, base):
+    if not isinstance(value, list) or not value:
+        _fail(where, "expected a non-empty list of worlds")
+    out, labels = [], set()
+    for i, item in enumerate(value):
+        here = f"{where}[{i}]"
+        if isinstance(item, str):
+            item = {"scenario": item}
+        if not isinstance(item, dict):
+            _fail(here, f"expected a mapping or a scenario name, got {item!r}")
+        kinds = [k for k in WORLD_KINDS if k in item]
+        if len(kinds) != 1:
+            _fail(here, "needs exactly one of 'scenario', 'random' or 'file'")
+        kind = kinds[0]
+        _check_keys(item, WORLD_KEYS[kind], here)
+        spec = {"scenario": _scenario_world, "random": _random_world, "file": _file_world}[kind](item, here, base)
+        if spec.label in labels:
+            _fail(f"{here}.label", f"world labels must be distinct; {spec.label!r} is repeated")
+        labels.add(spec.label)
+        out.append(spec)
+    return tuple(out)
+
+
+def _scenario_world(item, where, base):
+    name = item["scenario"]
+    if name not in SCENARIOS:
+        close = difflib.get_close_matches(str(name), SCENARIOS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        _fail(f"{where}.scenario", f"unknown scenario {name!r}{hint}")
+    return WorldSpec("scenario", str(item.get("label", name)), name)
+
+
+def _random_world(item, where, base):
+    gen = item["random"] or {}
+    _check_keys(gen, RANDOM_KEYS, f"{where}.random")
+    clean = {}
+    if "size" in gen:
+        size = gen["size"]
+        if not isinstance(size, list) or len(size) != 2:
+            _fail(f"{where}.random.size", f"expected [width, height] in metres, got {size!r}")
+        clean["size"] = [_number(s, f"{where}.random.size", lo=0.5, hi=MAX_SIDE) for s in size]
+    if "clutter" in gen:
+        clean["clutter"] = _number(gen["clutter"], f"{where}.random.clutter", lo=0, hi=0.35)
+    if "min_gap" in gen:
+        clean["min_gap"] = _number(gen["min_gap"], f"{where}.random.min_gap", lo=0, hi=10, allow_zero=False)
+    if "obstacle_size" in gen:
+        v = gen["obstacle_size"]
+        if not isinstance(v, list) or len(v) != 2:
+            _fail(f"{where}.random.obstacle_size", f"expected [min, max] in metres, got {v!r}")
+        clean["obstacle_size"] = [_number(s, f"{where}.random.obstacle_size", lo=0, hi=10) for s in v]
+    if "shapes" in gen:
+        if not isinstance(gen["shapes"], list):
+            _fail(f"{where}.random.shapes", "expected a list of shape names")
+        clean["shapes"] = [str(s) for s in gen["shapes"]]
+    seeds = _seed_list(item.get("world_seeds", 1), f"{where}.world_seeds")
+    try:  # generate the first world now: a request that cannot be met fails before any run
+        random_world(seeds[0], **_generator_kwargs(clean))
+    except WorldError as exc:
+        _fail(f"{where}.random", str(exc))
+    size = clean.get("size", [5.0, 5.0])
+    default_label = f"random {size[0]:g}x{size[1]:g} clutter {clean.get('clutter', 0.15):g}"
+    return WorldSpec("random", str(item.get("label", default_label)), "random", generator=clean, world_seeds=seeds)
+
+
+def _file_world(item, where, base):
+    path = Path(str(item["file"]))
+    if not path.is_absolute():
+        path = base / path
+    try:
+        content = path.read_text()
+    except OSError as exc:
+        _fail(f"{where}.file", f"cannot read {path} ({exc.strerror or exc})")
+    try:
+        World.from_geojson(content, name=path.stem)
+    except WorldError as exc:
+        _fail(f"{where}.file", f"{path}: {exc}")
+    return WorldSpec("file", str(item.get("label", path.stem)), path.stem, path=str(path), content=content)
+
+
+def expand(config, quick=False):
+    """The runs of a config (quick: a reduced version, same code paths), sorted by run_id."""
+    seeds = config.seeds[: config.quick["seeds"]] if quick else config.seeds
+    duration = min(config.duration, config.quick["duration"]) if quick else config.duration
+    runs = []
+    for world in config.worlds:
+        world_seeds = world.world_seeds[: config.quick["worlds"]] if quick else world.world_seeds
+        for world_seed in world_seeds:
+            for algorithm in config.algorithms:
+                for seed in seeds:
+                    identity = run_identity(algorithm, world, world_seed, seed, duration, config)
+                    run_id = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+                    runs.append(RunSpec(run_id, algorithm, world, world_seed, seed, duration, config.dt,
+                                        config.task, config.goal_tolerance, config.noise, config.standoff))
+    return sorted(runs, key=lambda r: r.run_id)
+
+
+def run_identity(algorithm, world, world_seed, seed, duration, config):
+    """Everything that defines a run (never how it is executed)."""
+    return {
+        "algorithm": algorithm.name, "params": algorithm.params, "task": config.task,
+        "world": world.identity, "world_seed": world_seed, "seed": seed, "duration": duration,
+        "dt": config.dt, "goal_tolerance": config.goal_tolerance, "noise": config.noise,
+        "standoff": config.standoff, "trajectory_hz": config.trajectory_hz,
+    }

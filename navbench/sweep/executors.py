@@ -1,0 +1,60 @@
+"""Executors: where batches of runs are computed. All share one interface.
+
+``executor.map(batches, fn)`` yields ``fn(batch)`` results as they complete,
+in any order; a result never depends on which worker computed it or with
+which batch-mates (worlds are rebuilt from their specs in the worker).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+
+def default_workers():
+    """All the cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class LocalExecutor:
+    """A process pool on this machine (``workers=1``: in this process, no pool)."""
+
+    name = "local"
+
+    def __init__(self, workers=None):
+        self.workers = int(workers or default_workers())
+
+    def map(self, fn, batches):
+        if self.workers == 1 or len(batches) <= 1:
+            for batch in batches:
+                yield fn(batch)
+            return
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(self.workers, len(batches)), mp_context=context) as pool:
+            futures = [pool.submit(fn, batch) for batch in batches]
+            try:
+                for future in as_completed(futures):
+                    yield future.result()
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+
+
+EXECUTORS = {"local": LocalExecutor}
+
+
+def make_batches(runs, batch_size=16):
+    """Pack runs into engine batches: runs of one algorithm together, in run_id order."""
+    by_algorithm = {}
+    for run in runs:
+        by_algorithm.setdefault(run.algorithm.label, []).append(run)
+    batches = []
+    for label in sorted(by_algorithm):
+        group = by_algorithm[label]
+        batches += [group[i : i + batch_size] for i in range(0, len(group), batch_size)]
+    return batches

@@ -1,0 +1,126 @@
+"""The study's tables done right: medians with bootstrap intervals, reached fractions, paired differences.
+
+Times to a coverage threshold that a run never reached are censored: they
+count as +inf for the median (so a median is finite only if at least half the
+runs got there) and in the reached fraction.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pandas as pd
+
+from navbench.sweep.storage import COVERAGE_COLUMNS
+
+SUMMARY_METRICS = ("coverage", "path_length_m", "collisions", "time_to_goal_s", "success") + tuple(COVERAGE_COLUMNS)
+CONFIDENCE = 0.95
+BOOTSTRAP_SAMPLES = 2000
+
+
+def _bootstrap_median(values, seed):
+    """(low, high) percentile-bootstrap interval of the median; inf-aware, NaN for empty input."""
+    values = np.asarray(values, dtype=float)
+    if len(values) == 0:
+        return np.nan, np.nan
+    if len(values) == 1:
+        return values[0], values[0]
+    rng = np.random.default_rng(seed)
+    samples = rng.choice(values, size=(BOOTSTRAP_SAMPLES, len(values)), replace=True)
+    medians = np.median(samples, axis=1)
+    alpha = (1 - CONFIDENCE) / 2
+    return tuple(np.quantile(medians, [alpha, 1 - alpha], method="lower"))
+
+
+def _censored(frame, metric):
+    values = frame[metric].astype(float).to_numpy()
+    if metric.startswith("t_cov_") or metric == "time_to_goal_s":
+        return np.where(np.isnan(values), np.inf, values)
+    return values[~np.isnan(values)]
+
+
+def summary_table(runs):
+    """Long form: condition, algorithm, metric, threshold, n, median, ci_low, ci_high, reached."""
+    ok = runs[runs["status"] == "ok"]
+    rows = []
+    for (condition, algorithm), group in ok.groupby(["condition", "algorithm"], sort=True):
+        for k, metric in enumerate(SUMMARY_METRICS):
+            if metric == "success" and group["success"].isna().all():
+                continue
+            if metric == "success":
+                values = group["success"].dropna().astype(float).to_numpy()
+            else:
+                values = _censored(group, metric)
+            if metric == "time_to_goal_s" and group["success"].isna().all() and np.isinf(values).all():
+                continue
+            finite = np.isfinite(values)
+            median = float(np.median(values)) if len(values) else np.nan
+            low, high = _bootstrap_median(values, seed=k)
+            rows.append({
+                "condition": condition, "algorithm": algorithm, "metric": metric,
+                "threshold": int(metric[6:]) if metric.startswith("t_cov_") else None,
+                "n": int(len(values)),
+                "median": median if np.isfinite(median) else np.nan,
+                "ci_low": float(low) if np.isfinite(low) else np.nan,
+                "ci_high": float(high) if np.isfinite(high) else np.nan,
+                "reached": float(finite.mean()) if len(values) else np.nan,
+            })
+    return pd.DataFrame(rows, columns=["condition", "algorithm", "metric", "threshold", "n", "median",
+                                       "ci_low", "ci_high", "reached"])
+
+
+def paired_table(runs, metrics=("coverage", "path_length_m", "t_cov_50", "t_cov_90", "time_to_goal_s")):
+    """Paired differences (a - b) between algorithms on the same world, world seed and seed."""
+    ok = runs[runs["status"] == "ok"].copy()
+    ok["pair_key"] = ok["world_hash"].astype(str) + "|" + ok["world_seed"].astype(str) + "|" + ok["seed"].astype(str)
+    rows = []
+    for condition, group in ok.groupby("condition", sort=True):
+        algorithms = sorted(group["algorithm"].unique())
+        wide = {m: group.pivot_table(index="pair_key", columns="algorithm", values=m, aggfunc="first",
+                                     dropna=False) for m in metrics if group[m].notna().any()}
+        for a, b in itertools.combinations(algorithms, 2):
+            for k, (metric, table) in enumerate(wide.items()):
+                if a not in table or b not in table:
+                    continue
+                diff = (table[a] - table[b]).dropna().to_numpy(dtype=float)
+                low, high = _bootstrap_median(diff, seed=k)
+                rows.append({"condition": condition, "a": a, "b": b, "metric": metric, "n_pairs": len(diff),
+                             "median_diff": float(np.median(diff)) if len(diff) else np.nan,
+                             "ci_low": low, "ci_high": high,
+                             "a_better_share": float(np.mean(diff < 0 if metric != "coverage" else diff > 0))
+                             if len(diff) else np.nan})
+    return pd.DataFrame(rows, columns=["condition", "a", "b", "metric", "n_pairs", "median_diff", "ci_low",
+                                       "ci_high", "a_better_share"])
+
+
+def study_table(summary, condition):
+    """The study's table for one condition: rows algorithms, columns thresholds, cells 'median [CI] (reached)'."""
+    part = summary[(summary["condition"] == condition) & summary["metric"].str.startswith("t_cov_")]
+    if part.empty:
+        return pd.DataFrame()
+
+    def cell(row):
+        if np.isnan(row["median"]):
+            return f"- ({row['reached']:.0%})"
+        return f"{row['median']:.0f} [{row['ci_low']:.0f}, {_fmt(row['ci_high'])}] ({row['reached']:.0%})"
+
+    part = part.assign(cell=part.apply(cell, axis=1), column=part["metric"].str.replace("t_cov_", "") + "%")
+    order = [c.replace("t_cov_", "") + "%" for c in COVERAGE_COLUMNS]
+    table = part.pivot(index="algorithm", columns="column", values="cell")
+    return table[[c for c in order if c in table.columns]]
+
+
+def _fmt(value):
+    return "inf" if not np.isfinite(value) else f"{value:.0f}"
+
+
+def print_study_tables(summary, file=None):
+    """Print the study's table per world condition (simulated seconds)."""
+    for condition in sorted(summary["condition"].unique()):
+        table = study_table(summary, condition)
+        if table.empty:
+            continue
+        print(f"\nTime (simulated s) to reach each coverage: median [95 % CI] (share of runs that reached it)"
+              f"\ncondition: {condition}", file=file)
+        print(table.to_string(), file=file)
