@@ -88,10 +88,9 @@ def paired_table(runs, metrics=("coverage", "path_length_m", "t_cov_50", "t_cov_
                 rows.append({"condition": condition, "a": a, "b": b, "metric": metric, "n_pairs": len(diff),
                              "median_diff": float(np.median(diff)) if len(diff) else np.nan,
                              "ci_low": low, "ci_high": high,
-                             "a_better_share": float(np.mean(diff < 0 if metric != "coverage" else diff > 0))
-                             if len(diff) else np.nan})
+                             "share_a_greater": float(np.mean(diff > 0)) if len(diff) else np.nan})
     return pd.DataFrame(rows, columns=["condition", "a", "b", "metric", "n_pairs", "median_diff", "ci_low",
-                                       "ci_high", "a_better_share"])
+                                       "ci_high", "share_a_greater"])
 
 
 def study_table(summary, condition):

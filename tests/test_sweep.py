@@ -1,0 +1,212 @@
+"""Sweeps end to end: outputs and schema, run identity, determinism across workers, resume, bad input."""
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import pandas as pd
+import pytest
+
+from navbench.cli import main
+from navbench.sweep import run_sweep
+from navbench.sweep.config import ConfigError, expand, load_config
+from navbench.sweep.storage import RUNS_SCHEMA
+
+SMALL = """
+name: small
+algorithms:
+  - random
+  - {name: zigzag, params: {speed: 4.0}}
+worlds:
+  - scenario: empty_room
+  - random: {size: [2.0, 2.0], clutter: 0.1}
+    world_seeds: 2
+    label: tiny
+seeds: 2
+duration: 12
+outputs: {coverage_every: 2, trajectory_hz: 2}
+"""
+
+
+def write(tmp_path, text, name="small.yaml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def content(folder):
+    runs = pd.read_parquet(folder / "runs.parquet")
+    runs = runs[[c for c in runs.columns if not c.endswith("_wall_s")]]
+    return runs, pd.read_parquet(folder / "coverage.parquet"), pd.read_parquet(folder / "trajectories.parquet")
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    config = write(tmp, SMALL)
+    counts, out = run_sweep(config, out=tmp / "one", workers=1, progress=False, log=lambda *a: None)
+    return config, out, counts
+
+
+def test_sweep_writes_every_output(reference):
+    config, out, counts = reference
+    assert counts == {"runs": 12, "computed": 12, "reused": 0, "failed": 0}
+    for name in ("runs.parquet", "coverage.parquet", "trajectories.parquet", "summary.csv", "paired.csv",
+                 "manifest.json"):
+        assert (out / name).exists(), name
+    assert list((out / "plots").glob("coverage_*.png"))
+    runs = pd.read_parquet(out / "runs.parquet")
+    assert list(runs.columns) == RUNS_SCHEMA.names
+    assert runs["run_id"].is_unique and list(runs["run_id"]) == sorted(runs["run_id"])
+    assert set(runs["world"]) == {"empty_room", "random"}
+    assert runs.loc[runs["world"] == "empty_room", "world_seed"].isna().all()
+    assert (runs["status"] == "ok").all() and runs["success"].isna().all()
+    assert runs["sim_time_s"].round(3).eq(12.0).all()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["counts"]["computed"] == 12 and manifest["status"] == "complete"
+    assert {"numpy", "pymunk", "shapely", "geos", "git_commit", "cpu"} <= set(manifest["provenance"])
+
+
+def test_algorithms_meet_the_same_worlds_and_starts(reference):
+    _, out, _ = reference
+    runs, _, traj = content(out)
+    first = traj.groupby("run_id").first().join(runs.set_index("run_id")[["algorithm", "condition", "world_seed",
+                                                                        "world_hash"]])
+    for _, group in first.groupby(["condition", "world_seed"], dropna=False):
+        assert group["world_hash"].nunique() == 1
+        assert group[["x", "y", "theta"]].nunique().max() == 1
+
+
+def test_run_ids_ignore_how_a_run_is_executed(tmp_path):
+    a = write(tmp_path, SMALL)
+    b = write(tmp_path, SMALL.replace("name: small", "name: renamed"), "other.yaml")
+    ids = lambda p: [r.run_id for r in expand(load_config(p))]
+    assert ids(a) == ids(b)
+    c = write(tmp_path, SMALL.replace("duration: 12", "duration: 13"), "longer.yaml")
+    assert set(ids(a)).isdisjoint(ids(c))
+
+
+def test_same_tables_with_two_workers_and_after_a_resume(reference, tmp_path):
+    config, out, _ = reference
+    two = tmp_path / "two"
+    run_sweep(config, out=two, workers=2, progress=False, log=lambda *a: None)
+    for x, y in zip(content(out), content(two)):
+        pd.testing.assert_frame_equal(x, y)
+    # Resume: delete some finished runs and the tables, then resume.
+    parts = sorted((two / ".runs").glob("*.npz"))
+    for p in parts[:5]:
+        p.unlink()
+    (two / "runs.parquet").unlink()
+    counts, _ = run_sweep(config, out=two, workers=1, resume=True, progress=False, log=lambda *a: None)
+    assert counts["computed"] == 5 and counts["reused"] == 7
+    for x, y in zip(content(out), content(two)):
+        pd.testing.assert_frame_equal(x, y)
+
+
+def test_an_existing_folder_is_refused_without_resume_or_overwrite(reference, capsys):
+    config, out, _ = reference
+    code = main(["sweep", str(config), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "already exists" in err and len(err.strip().splitlines()) == 1
+
+
+def test_resume_refuses_a_changed_config(reference, tmp_path, capsys):
+    config, out, _ = reference
+    changed = write(tmp_path, SMALL.replace("seeds: 2", "seeds: 3"), "small.yaml")
+    code = main(["sweep", str(changed), "--out", str(out), "--resume", "--no-progress"])
+    assert code == 2 and "config changed" in capsys.readouterr().err
+
+
+def test_a_failing_run_is_recorded_and_the_rest_completes(tmp_path, capsys):
+    config = write(tmp_path, """
+        name: failing
+        algorithms: [random, "tests.plugins.broken:Broken"]
+        worlds: [empty_room]
+        duration: 3
+    """)
+    code = main(["sweep", str(config), "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    assert code == 1
+    runs = pd.read_parquet(tmp_path / "out" / "runs.parquet")
+    assert sorted(runs["status"]) == ["failed", "ok"]
+    assert "RuntimeError: controller bug" in runs.loc[runs["status"] == "failed", "error"].iloc[0]
+
+
+@pytest.mark.parametrize(
+    "text,fragment",
+    [
+        ("", "empty"),
+        ("algorithms: [random", "invalid YAML"),
+        ("algorithms: {random: 1}\nworlds: [empty_room]", "algorithms: expected a non-empty list"),
+        ("algorithms: [random]\nworlds: [empty_room]\ndurations: 5", "did you mean 'duration'"),
+        ("algorithms: [randm]\nworlds: [empty_room]", "did you mean 'random'"),
+        ("algorithms: [random]\nworlds: [emptyroom]", "did you mean 'empty_room'"),
+        ("algorithms: [random]\nworlds: [empty_room]\nduration: -3", "duration"),
+        ("algorithms: [random]\nworlds: [empty_room]\nduration: .nan", "duration"),
+        ("algorithms: [random]\nworlds: [{random: {size: [200, 5]}}]", "size"),
+        ("algorithms: [{name: random, params: {speed: fast}}]\nworlds: [empty_room]", "speed"),
+        ("algorithms: [random]\nworlds: [{file: missing.geojson}]", "missing.geojson"),
+        ("algorithms: !!python/object/apply:os.system [echo hi]\nworlds: [empty_room]", "invalid YAML"),
+        ("algorithms: [random]\nworlds: [empty_room]\nseeds: 1000\nduration: 2000000", "--force"),
+    ],
+)
+def test_bad_configs_are_one_line_exit_2_and_write_nothing(text, fragment, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, text, "bad.yaml")
+    code = main(["sweep", str(path), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert fragment in err and "bad.yaml" in err or fragment == "--force", err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]
+
+
+def test_check_validates_and_estimates_without_writing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, SMALL)
+    assert main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "valid" in out and "12 runs" in out and "MB" in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml"]
+
+
+def test_shipped_configs_are_valid(capsys):
+    from pathlib import Path
+
+    configs = sorted(Path(__file__).resolve().parents[1].glob("configs/*.yaml"))
+    assert configs
+    for path in configs:
+        assert main(["check", str(path), "--quick"]) == 0, capsys.readouterr().err
+
+
+def test_report_rebuilds_the_tables(reference, tmp_path):
+    _, out, _ = reference
+    before = (out / "summary.csv").read_text()
+    (out / "summary.csv").unlink()
+    proc = subprocess.run([sys.executable, "-m", "navbench", "report", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "summary.csv").read_text() == before
+
+
+def test_a_sweep_killed_with_sigkill_resumes_to_the_same_tables(reference, tmp_path):
+    import signal
+    import time
+
+    config, out, _ = reference
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "navbench", "sweep", str(config), "--out", str(killed), "--workers", "1",
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((killed / ".runs").glob("*.npz"))) < 1:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    stored = len(list((killed / ".runs").glob("*.npz")))
+    assert 1 <= stored < 12, "the kill must land mid-sweep"
+    assert not (killed / "runs.parquet").exists()
+    resumed = subprocess.run(cmd + ["--resume"], capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{12 - stored} computed, {stored} reused" in resumed.stdout
+    for x, y in zip(content(out), content(killed)):
+        pd.testing.assert_frame_equal(x, y)
