@@ -197,6 +197,26 @@ def cmd_report(args):
     return 0
 
 
+def cmd_replay(args):
+    from navbench.sweep.replay import replay
+
+    if args.plot and not args.plot.lower().endswith(".png"):
+        raise UsageError(f"--plot {args.plot}: must be a .png file")
+    run, record, diffs = replay(args.folder, args.run_id)
+    if args.plot:
+        from navbench.plot import save_trajectory
+
+        world = run.world.build(run.world_seed)
+        _atomic_write(args.plot, lambda tmp: save_trajectory(world, record, tmp))
+    if diffs:
+        for key, (old, new) in diffs.items():
+            print(f"{key}: stored {old!r}, replayed {new!r}")
+        print(f"run {args.run_id}: NOT reproduced ({len(diffs)} columns differ)")
+        return 1
+    print(f"run {args.run_id}: reproduced exactly ({record.row['algorithm']} in {record.row['condition']})")
+    return 0
+
+
 def _add_world_options(parser):
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--scenario", metavar="NAME", help="a named scenario (see `navbench scenarios`)")
@@ -253,6 +273,12 @@ def build_parser():
     chk.add_argument("--quick", action="store_true", help="check the reduced version")
     chk.set_defaults(func=cmd_check)
 
+    rpl = sub.add_parser("replay", help="re-run one row of a sweep and check it reproduces its metrics")
+    rpl.add_argument("folder", metavar="DIR")
+    rpl.add_argument("run_id", metavar="RUN_ID")
+    rpl.add_argument("--plot", metavar="FILE.png", help="draw the replayed path")
+    rpl.set_defaults(func=cmd_replay)
+
     rep = sub.add_parser("report", help="rebuild tables and plots of a finished sweep folder")
     rep.add_argument("folder", metavar="DIR")
     rep.set_defaults(func=cmd_report)
@@ -264,12 +290,13 @@ def main(argv=None):
     from navbench.episode import EpisodeError
     from navbench.sweep import SweepError
     from navbench.sweep.config import ConfigError
+    from navbench.sweep.replay import ReplayError
     from navbench.world import WorldError
 
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except (UsageError, WorldError, ParamError, UnknownAlgorithm, EpisodeError, ConfigError, SweepError) as exc:
+    except (UsageError, WorldError, ParamError, UnknownAlgorithm, EpisodeError, ConfigError, SweepError, ReplayError) as exc:
         print(f"navbench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -89,3 +89,17 @@ def save_run(result, path):
         fig.savefig(path, dpi=120)
     finally:
         plt.close(fig)
+
+
+def save_trajectory(world, record, path):
+    """Write a PNG of a sweep run record's trajectory over its world."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 7))
+    try:
+        draw_world(world, ax)
+        traj = record.trajectory
+        ax.plot(traj[:, 1], traj[:, 2], lw=0.8, color="tab:blue", zorder=6)
+        ax.set_title(f"{record.row['algorithm']} in {record.row['condition']}, seed {record.row['seed']}")
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)

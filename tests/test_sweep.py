@@ -210,3 +210,21 @@ def test_a_sweep_killed_with_sigkill_resumes_to_the_same_tables(reference, tmp_p
     assert f"{12 - stored} computed, {stored} reused" in resumed.stdout
     for x, y in zip(content(out), content(killed)):
         pd.testing.assert_frame_equal(x, y)
+
+
+def test_replay_reproduces_a_row_and_detects_a_tampered_one(reference, tmp_path, capsys):
+    import shutil
+
+    _, out, _ = reference
+    runs = pd.read_parquet(out / "runs.parquet")
+    run_id = runs.loc[runs["world"] == "random", "run_id"].iloc[0]
+    assert main(["replay", str(out), run_id, "--plot", str(tmp_path / "r.png")]) == 0
+    assert "reproduced exactly" in capsys.readouterr().out
+    assert (tmp_path / "r.png").exists()
+    tampered = tmp_path / "tampered"
+    shutil.copytree(out, tampered)
+    runs.loc[runs["run_id"] == run_id, "path_length_m"] += 1e-9
+    runs.to_parquet(tampered / "runs.parquet", index=False)
+    assert main(["replay", str(tampered), run_id]) == 1
+    assert "NOT reproduced" in capsys.readouterr().out
+    assert main(["replay", str(out), "0000"]) == 2

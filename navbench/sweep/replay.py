@@ -1,0 +1,93 @@
+"""Re-running one stored run and checking that it reproduces its row exactly."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from navbench.sweep.config import AlgorithmSpec, RunSpec, WorldSpec, run_identity
+from navbench.sweep.runner import run_batch
+
+
+class ReplayError(ValueError):
+    """A folder or run id that cannot be replayed; exit code 2."""
+
+
+def _world_spec(entry, row, folder):
+    kind = entry["kind"]
+    if kind == "scenario":
+        return WorldSpec("scenario", entry["label"], entry["scenario"])
+    if kind == "random":
+        return WorldSpec("random", entry["label"], "random", generator=entry["random"],
+                         world_seeds=tuple(entry["world_seeds"]))
+    path = Path(folder) / "worlds" / f"{row['world_hash']}.geojson"
+    if not path.exists():
+        raise ReplayError(f"{path}: the stored world of this run is missing")
+    return WorldSpec("file", entry["label"], row["world"], content=path.read_text())
+
+
+def rebuild_run(folder, run_id):
+    """The RunSpec of a stored run, from the folder's manifest and runs table."""
+    folder = Path(folder)
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        runs = pd.read_parquet(folder / "runs.parquet")
+    except (OSError, ValueError) as exc:
+        raise ReplayError(f"{folder}: not a finished sweep folder ({exc})") from None
+    match = runs[runs["run_id"] == run_id]
+    if match.empty:
+        raise ReplayError(f"{folder}: no run {run_id!r} in runs.parquet")
+    row = match.iloc[0].to_dict()
+    cfg = manifest["config"]
+    algorithm = next(a for a in cfg["algorithms"] if a["label"] == row["algorithm"])
+    entry = next(w for w in cfg["worlds"] if w["label"] == row["condition"])
+    world = _world_spec(entry, row, folder)
+    world_seed = None if row["world_seed"] is None or (isinstance(row["world_seed"], float)
+                                                       and math.isnan(row["world_seed"])) else int(row["world_seed"])
+    duration = min(cfg["duration"], cfg["quick"]["duration"]) if manifest.get("quick") else cfg["duration"]
+    spec = AlgorithmSpec(algorithm["name"], algorithm["params"], algorithm["label"])
+    run = RunSpec(run_id, spec, world, world_seed, int(row["seed"]), duration, cfg["dt"], cfg["task"],
+                  cfg["goal_tolerance"], cfg["noise"], cfg["standoff"])
+
+    class _Cfg:  # the fields run_identity reads
+        task, dt, goal_tolerance = cfg["task"], cfg["dt"], cfg["goal_tolerance"]
+        noise, standoff, trajectory_hz = cfg["noise"], cfg["standoff"], cfg["outputs"]["trajectory_hz"]
+
+    if world.kind == "file":
+        identity_world = next(w for w in cfg["worlds"] if w["label"] == row["condition"])
+        world_identity = {"file_sha256": identity_world["file_sha256"]}
+    else:
+        world_identity = world.identity
+    identity = run_identity(spec, world, world_seed, run.seed, duration, _Cfg)
+    identity["world"] = world_identity
+    if hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16] != run_id:
+        raise ReplayError(f"{folder}: run {run_id} cannot be rebuilt from the manifest (identity mismatch)")
+    return run, row, cfg
+
+
+def replay(folder, run_id):
+    """Re-run a stored run: (run spec, record, differences {column: (stored, replayed)})."""
+    run, row, cfg = rebuild_run(folder, run_id)
+    (record,) = run_batch([run], trajectory_hz=cfg["outputs"]["trajectory_hz"],
+                          coverage_every=cfg["outputs"]["coverage_every"])
+    diffs = {}
+    for key, stored in row.items():
+        if key.endswith("_wall_s") or key == "traceback":
+            continue
+        new = record.row.get(key)
+        if not _same(stored, new):
+            diffs[key] = (stored, new)
+    return run, record, diffs
+
+
+def _same(a, b):
+    missing = lambda v: v is None or (isinstance(v, float) and math.isnan(v))
+    if missing(a) or missing(b):
+        return missing(a) and missing(b)
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        return float(a) == float(b)
+    return a == b
