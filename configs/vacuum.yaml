@@ -20,4 +20,4 @@ outputs:
 quick:
   worlds: 2
   seeds: 1
-  duration: 300
+  duration: 600

@@ -35,7 +35,9 @@ odometry pose (encoders), as a real e-puck would:
   ``lane_width`` (the body width) apart. At a lane's end the robot turns 90
   degrees, shifts one lane width, turns 90 degrees again, and alternates the
   turn side. A blocked shift means the sweep has reached the far side: the turn
-  side is kept once, so the sweep comes back the other way.
+  side is kept once, so the sweep comes back the other way. Our addition: when
+  the shift is blocked at both ends of a lane (a pocket between obstacles, where
+  the robot would retrace two lanes for ever), the lanes turn 90 degrees.
 """
 
 from __future__ import annotations
@@ -267,6 +269,7 @@ class SnakeLanes(_Vacuum):
         self.target = self.lane_heading.copy()
         self.shift_start = obs["odometry"][:, :2].copy()
         self.far_side = np.zeros(n, dtype=bool)
+        self.blocked_shifts = np.zeros(n, dtype=np.int64)
 
     def act(self, obs):
         p = self.params
@@ -294,7 +297,14 @@ class SnakeLanes(_Vacuum):
         # Facing back along the lanes: the next lane; alternate the side unless at the far side.
         lane_start = (state == TURN_IN) & (error < p.heading_tolerance)
         self.side = np.where(lane_start & ~self.far_side, -self.side, self.side)
-        state = np.where(lane_start, LANE, state)
+        # Both ends of the lane blocked for shifting: a pocket; sweep across it instead.
+        self.blocked_shifts = np.where(shift_done, np.where(self.far_side, self.blocked_shifts + 1, 0),
+                                       self.blocked_shifts)
+        cross = lane_start & (self.blocked_shifts >= 2)
+        self.lane_heading = np.where(cross, self.lane_heading + np.pi / 2, self.lane_heading)
+        self.target = np.where(cross, self.lane_heading, self.target)
+        self.blocked_shifts = np.where(cross, 0, self.blocked_shifts)
+        state = np.where(lane_start & ~cross, LANE, state)
         self.state = state
         wheels = np.select(
             [(state == TURN_OUT)[:, None] | (state == TURN_IN)[:, None], (state == SHIFT)[:, None]],

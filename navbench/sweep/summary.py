@@ -107,7 +107,10 @@ def study_table(summary, condition):
     part = part.assign(cell=part.apply(cell, axis=1), column=part["metric"].str.replace("t_cov_", "") + "%")
     order = [c.replace("t_cov_", "") + "%" for c in COVERAGE_COLUMNS]
     table = part.pivot(index="algorithm", columns="column", values="cell")
-    return table[[c for c in order if c in table.columns]]
+    table = table[[c for c in order if c in table.columns]]
+    final = summary[(summary["condition"] == condition) & (summary["metric"] == "coverage")]
+    table.insert(0, "coverage at end", final.set_index("algorithm")["median"].map(lambda v: f"{100 * v:.1f}%"))
+    return table
 
 
 def _fmt(value):
