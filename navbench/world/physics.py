@@ -28,7 +28,7 @@ def convex_pieces(polygon):
     """A polygon as convex vertex lists for pymunk: itself if convex, else triangles."""
     out = []
     for part in _polygon_parts(polygon):
-        if not part.interiors and part.equals_exact(part.convex_hull, 1e-12):
+        if not part.interiors and part.convex_hull.area - part.area <= 1e-12 * max(part.area, 1e-12):
             out.append(list(part.exterior.coords)[:-1])
             continue
         for tri in shapely.constrained_delaunay_triangles(part).geoms:
