@@ -18,6 +18,7 @@ from navbench.algorithms import registry
 from navbench.algorithms.base import TASKS
 from navbench.metrics.coverage import THRESHOLDS, CoverageGrid
 from navbench.metrics.motion import MotionMetrics
+from navbench.metrics.navigation import redundancy, shortest_path_length, spl
 from navbench.world import epuck
 from navbench.world.noise import Streams
 from navbench.world.sensors import SensorConfig
@@ -154,11 +155,24 @@ def _run_batch(items, config, dt):
         recorder.finish(done, k, obs["pose"], frac)
         active &= ~done
     wall = time.perf_counter() - start_wall
+    shortest = [_shortest(w) for w in worlds]
     return [
         _result(items[b], b, end_step[b] * dt, obs["pose"][b], motion, coverage, t_cov[b], failed[b],
-                recorder, wall / n)
+                recorder, wall / n, shortest[b])
         for b in range(n)
     ]
+
+
+_SHORTEST = {}
+
+
+def _shortest(world):
+    """The body's shortest feasible start-goal path (m), NaN without a goal (cached by world hash)."""
+    if world.goal is None:
+        return math.nan
+    if world.hash not in _SHORTEST:
+        _SHORTEST[world.hash] = shortest_path_length(world, world.start[:2], world.goal)
+    return _SHORTEST[world.hash]
 
 
 def _groups(items):
@@ -211,7 +225,7 @@ class _Recorder:
         self.cov[b].append((t, frac))
 
 
-def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, wall):
+def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, wall, shortest):
     ep, cls, controller, task, _ = item
     reached = not math.isnan(motion.time_to_goal[b])
     success = None
@@ -229,6 +243,10 @@ def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, 
         "failed_flag": bool(failed),
         "time_to_goal_s": float(motion.time_to_goal[b]),
         "coverage": float(coverage.fraction[b]),
+        "redundancy": redundancy(motion.path_length[b], coverage.count[b] * coverage.res**2),
+        "shortest_path_m": float(shortest),
+        "path_ratio": float(motion.path_length[b] / shortest) if shortest > 0 else math.nan,
+        "spl": spl(success, shortest, motion.path_length[b]) if task == "goal" else math.nan,
         "final_pose": [float(v) for v in pose],
         "episode_wall_s": float(wall),
     }

@@ -4,42 +4,73 @@ The grid marks every cell whose centre the body's disc sweeps between
 consecutive poses (an exact capsule test), counted incrementally. The
 denominator, the coverable area, is what the body can sweep from the start
 while keeping ``standoff`` from every solid: the start's component of free
-space eroded by (body radius + standoff), dilated by the body radius.
+space eroded by (body radius + standoff), dilated by the body radius,
+computed exactly with shapely and rasterised at the cell centres.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
+import shapely
+from shapely.geometry import Point, Polygon, box
 
 from navbench.world.epuck import BODY_RADIUS
-from navbench.world.generate import reachable_grid
 from navbench.world.raycast import point_segment_distance
 
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 
 
-def coverable_mask(world, standoff=0.02, resolution=0.01, radius=BODY_RADIUS):
-    """(mask (ny, nx) bool, x0, y0, resolution) of the coverable area of ``world``.
+def coverable_region(world, standoff=0.02, radius=BODY_RADIUS):
+    """The coverable area as a shapely geometry: the start's component of free space
+    eroded by ``radius + standoff``, dilated by ``radius`` (exact, no grid).
 
-    Cell (j, i) is centred at (x0 + i res, y0 + j res). If the start itself is
-    closer than ``radius + standoff`` to a solid, the nearest free cell's
-    component is used.
+    If the start itself is closer than ``radius + standoff`` to a solid, the
+    nearest component is used; empty if nothing is coverable.
     """
-    free, x0, y0, res = reachable_grid(world, world.bounds, radius + standoff, resolution)
-    labels, n = ndimage.label(free)
-    if n == 0:
-        return np.zeros_like(free), x0, y0, res
-    i = int(round((world.start[0] - x0) / res))
-    j = int(round((world.start[1] - y0) / res))
-    label = labels[np.clip(j, 0, free.shape[0] - 1), np.clip(i, 0, free.shape[1] - 1)]
-    if label == 0:
-        jj, ii = np.nonzero(free)
-        k = np.argmin((jj - j) ** 2 + (ii - i) ** 2)
-        label = labels[jj[k], ii[k]]
-    component = labels == label
-    dist = ndimage.distance_transform_edt(~component) * res
-    return dist <= radius + 1e-9, x0, y0, res
+    xmin, ymin, xmax, ymax = world.bounds
+    free = box(xmin, ymin, xmax, ymax).difference(world.solid)
+    eroded = free.buffer(-(radius + standoff), quad_segs=16)
+    parts = [g for g in getattr(eroded, "geoms", [eroded]) if not g.is_empty]
+    if not parts:
+        return Polygon()
+    start = Point(world.start[:2])
+    component = min(parts, key=lambda g: g.distance(start))
+    return component.buffer(radius, quad_segs=16)
+
+
+_MASKS = {}  # (world hash, standoff, resolution, radius) -> mask; worlds repeat across runs
+_MASK_CACHE_SIZE = 32
+
+
+def coverable_mask(world, standoff=0.02, resolution=0.01, radius=BODY_RADIUS):
+    """(mask (ny, nx) bool, x0, y0, resolution): grid cells whose centre lies in the coverable region.
+
+    Cell (j, i) is centred at (x0 + i res, y0 + j res); the grid spans ``world.bounds``.
+    Cached for recently seen worlds (the result depends only on the arguments).
+    """
+    key = (world.hash, float(standoff), float(resolution), float(radius))
+    if key not in _MASKS:
+        if len(_MASKS) >= _MASK_CACHE_SIZE:
+            _MASKS.pop(next(iter(_MASKS)))
+        _MASKS[key] = _coverable_mask(world, standoff, resolution, radius)
+    mask, x0, y0, res = _MASKS[key]
+    return mask.copy(), x0, y0, res
+
+
+def _coverable_mask(world, standoff, resolution, radius):
+    xmin, ymin, xmax, ymax = world.bounds
+    nx = max(1, int(round((xmax - xmin) / resolution)))
+    ny = max(1, int(round((ymax - ymin) / resolution)))
+    x0, y0 = xmin + resolution / 2, ymin + resolution / 2
+    region = coverable_region(world, standoff, radius)
+    mask = np.zeros((ny, nx), dtype=bool)
+    if region.is_empty:
+        return mask, x0, y0, resolution
+    shapely.prepare(region)
+    xs = x0 + np.arange(nx) * resolution
+    for j in range(ny):  # row by row keeps the temporaries small
+        mask[j] = shapely.intersects_xy(region, xs, np.full(nx, y0 + j * resolution))
+    return mask, x0, y0, resolution
 
 
 class CoverageGrid:

@@ -18,8 +18,9 @@ import numpy as np
 
 from navbench.episode import Episode, run_episodes
 
-METRIC_COLUMNS = ("sim_time_s", "coverage", "path_length_m", "turning_rad", "collisions", "contact_time_s",
-                  "success", "failed_flag", "time_to_goal_s")
+METRIC_COLUMNS = ("sim_time_s", "coverage", "redundancy", "path_length_m", "turning_rad", "collisions",
+                  "contact_time_s", "success", "failed_flag", "time_to_goal_s", "shortest_path_m", "path_ratio",
+                  "spl")
 
 
 @dataclass

@@ -28,9 +28,10 @@ RUNS_SCHEMA = pa.schema(
     [("run_id", pa.string()), ("algorithm", pa.string()), ("task", pa.string()), ("world", pa.string()),
      ("condition", pa.string()), ("world_seed", pa.int64()), ("world_hash", pa.string()), ("seed", pa.int64()),
      ("status", pa.string()), ("error", pa.string()), ("sim_time_s", pa.float64()), ("coverage", pa.float64()),
-     ("path_length_m", pa.float64()), ("turning_rad", pa.float64()), ("collisions", pa.int64()),
+     ("redundancy", pa.float64()), ("path_length_m", pa.float64()), ("turning_rad", pa.float64()), ("collisions", pa.int64()),
      ("contact_time_s", pa.float64()), ("success", pa.bool_()), ("failed_flag", pa.bool_()),
-     ("time_to_goal_s", pa.float64())]
+     ("time_to_goal_s", pa.float64()), ("shortest_path_m", pa.float64()), ("path_ratio", pa.float64()),
+     ("spl", pa.float64())]
     + [(c, pa.float64()) for c in COVERAGE_COLUMNS]
     + [("final_x", pa.float64()), ("final_y", pa.float64()), ("final_theta", pa.float64()),
        ("run_wall_s", pa.float64()), ("batch_wall_s", pa.float64())]

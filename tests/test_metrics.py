@@ -1,0 +1,82 @@
+"""Metrics against hand-computed cases."""
+
+import numpy as np
+import pytest
+
+from navbench import World
+from navbench.episode import Episode, run_episode
+from navbench.metrics.coverage import CoverageGrid, coverable_mask
+from navbench.metrics.navigation import redundancy, shortest_path_length, spl
+from navbench.world.epuck import BODY_RADIUS
+from navbench.world.geometry import arena_walls
+from navbench.world.scenarios import scenario
+
+R = BODY_RADIUS
+
+
+def test_coverable_area_of_the_empty_room():
+    mask, *_ , res = coverable_mask(scenario("empty_room"), standoff=0.02)
+    side = 5.0 - 2 * 0.02  # the body centre keeps r + standoff; the disc reaches standoff from the walls
+    expected = side**2 - (4 - np.pi) * R**2  # rounded corners of radius r
+    assert mask.sum() * res**2 == pytest.approx(expected, rel=2e-3)
+
+
+def test_a_straight_drive_covers_a_capsule():
+    """Averaged over sub-cell offsets of the line (a single drive is off by up to a row of cells)."""
+    world = scenario("empty_room")
+    areas = []
+    for offset in (np.arange(50) + 0.5) * 0.0002:
+        grid = CoverageGrid([world])
+        a, b = np.array([[1.0, 2.5 + offset]]), np.array([[2.2, 2.5 + offset]])
+        grid.update(a, a)
+        for k in range(120):
+            grid.update(a + (b - a) * k / 120, a + (b - a) * (k + 1) / 120)
+        areas.append(grid.count[0] * 0.01**2)
+        assert grid.fraction[0] == pytest.approx(areas[-1] / (grid.total[0] * 1e-4))
+    assert np.mean(areas) == pytest.approx(2 * R * 1.2 + np.pi * R**2, rel=0.01)
+    assert np.ptp(areas) <= 2 * 1.2 * 0.01
+
+
+def test_coverage_of_a_driven_run_matches_its_path():
+    r = run_episode(Episode("constant", scenario("empty_room"), duration=10.0))
+    m = r.metrics
+    assert m["path_length_m"] == pytest.approx(0.1256 * 10, rel=0.01)
+    coverable = 4.96**2
+    swept = 2 * R * m["path_length_m"] + np.pi * R**2
+    assert m["coverage"] * coverable == pytest.approx(swept, abs=m["path_length_m"] * 0.01)  # +- a row of cells
+    assert abs(m["redundancy"]) < 0.15  # one pass: nothing swept twice (up to the same row)
+    assert np.isnan(m["t_cov_10"]) and np.isnan(m["spl"]) and m["success"] is None
+
+
+def test_redundancy_counts_repeated_passes():
+    assert redundancy(10.0, 2 * R * 5.0 + np.pi * R**2) == pytest.approx((2 * R * 10 - 2 * R * 5) / (2 * R * 5 + np.pi * R**2))
+    assert np.isnan(redundancy(1.0, 0.0))
+
+
+def test_shortest_path_and_spl_of_a_known_path():
+    world = World(walls=[arena_walls(5.0, 5.0)], start=(1.0, 2.5, 0.0), goal=(2.0, 2.5))
+    assert shortest_path_length(world, world.start[:2], world.goal) == pytest.approx(1.0, abs=1e-9)
+    r = run_episode(Episode("constant", world, task="goal", duration=60.0))
+    m = r.metrics
+    assert m["success"] is True
+    assert m["path_length_m"] == pytest.approx(0.95, abs=0.005)  # stops within 5 cm of the goal
+    assert m["spl"] == 1.0 and m["path_ratio"] == pytest.approx(0.95, abs=0.005)
+    assert spl(False, 1.0, 3.0) == 0.0 and spl(True, 1.0, 2.0) == 0.5
+
+
+def test_shortest_path_goes_round_obstacles_and_is_nan_when_unreachable():
+    u = scenario("u_trap")
+    d = shortest_path_length(u, u.start[:2], u.goal)
+    assert 3.0 < d < 4.5  # round the closed back of the U, in through its opening
+    e = scenario("enclosed_goal")
+    assert np.isnan(shortest_path_length(e, e.start[:2], e.goal))
+
+
+def test_goal_time_and_contacts_are_recorded_in_any_world():
+    world = World(walls=[arena_walls(2.0, 1.0)], start=(0.5, 0.5, 0.0), goal=(1.0, 0.5))
+    r = run_episode(Episode("constant", world, task="none", duration=15.0))
+    m = r.metrics
+    assert m["time_to_goal_s"] == pytest.approx((0.5 - 0.05) / 0.1256, abs=0.05)
+    assert m["collisions"] == 1 and len(r.contacts) == 1  # the far wall, pressed against until the end
+    assert r.contacts[0] == pytest.approx((2.0 - R - 0.5) / 0.1256, abs=0.2)
+    assert m["contact_time_s"] == pytest.approx(15.0 - r.contacts[0], abs=0.1)
