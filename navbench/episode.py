@@ -43,6 +43,8 @@ class Episode:
     standoff : m, the coverage denominator's stand-off from solids
     noise : sensor and odometry noise on (the Webots levels)
     trajectory_hz : rate of the recorded trajectory
+    sensors : overrides of :class:`navbench.world.sensors.SensorConfig` noise settings
+        (e.g. ``{"odometry_noise": 0.05}``); the sensors themselves follow the controller
     """
 
     algorithm: str
@@ -55,6 +57,11 @@ class Episode:
     standoff: float = 0.02
     noise: bool = True
     trajectory_hz: float = 10.0
+    sensors: dict = field(default_factory=dict)
+
+
+SENSOR_OVERRIDES = ("ir_noise", "ground_noise", "lidar_noise", "encoder_resolution", "odometry_noise",
+                    "ground_spot")
 
 
 @dataclass
@@ -81,9 +88,16 @@ def _task(episode, cls):
     return task
 
 
-def _sensor_config(controller, noise):
-    settings = {"ir": False, "ground": False, "lidar": False, **controller.sensor_settings()}
-    return SensorConfig(noise=noise, **settings)
+def _sensor_config(controller, noise, overrides=None):
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(SENSOR_OVERRIDES))
+    if unknown:
+        raise EpisodeError(f"unknown sensor setting {unknown[0]!r} (one of {', '.join(SENSOR_OVERRIDES)})")
+    settings = {"ir": False, "ground": False, "lidar": False, **overrides, **controller.sensor_settings()}
+    try:
+        return SensorConfig(noise=noise, **settings)
+    except (TypeError, ValueError) as exc:
+        raise EpisodeError(str(exc)) from None
 
 
 def run_episodes(episodes, dt=epuck.CONTROL_STEP):
@@ -92,7 +106,7 @@ def run_episodes(episodes, dt=epuck.CONTROL_STEP):
     for ep in episodes:
         cls = _controller_class(ep)
         controller = cls(ep.params)
-        prepared.append((ep, cls, controller, _task(ep, cls), _sensor_config(controller, ep.noise)))
+        prepared.append((ep, cls, controller, _task(ep, cls), _sensor_config(controller, ep.noise, ep.sensors)))
     results = [None] * len(prepared)
     by_sensors = {}
     for i, item in enumerate(prepared):

@@ -24,7 +24,8 @@ from navbench.world.generate import MAX_SIDE
 from navbench.world.scenarios import SCENARIOS
 
 TOP_KEYS = ("name", "description", "algorithms", "worlds", "seeds", "duration", "dt", "task",
-            "goal_tolerance", "noise", "standoff", "outputs", "quick")
+            "goal_tolerance", "noise", "sensors", "standoff", "outputs", "quick")
+SENSOR_KEYS = ("ir_noise", "ground_noise", "lidar_noise", "encoder_resolution", "odometry_noise", "ground_spot")
 WORLD_KINDS = ("scenario", "random", "file")
 WORLD_KEYS = {"scenario": ("scenario", "label"), "file": ("file", "label"),
               "random": ("random", "world_seeds", "label")}
@@ -148,6 +149,7 @@ class RunSpec:
     goal_tolerance: float
     noise: bool
     standoff: float
+    sensors: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -164,6 +166,7 @@ class SweepConfig:
     task: str | None
     goal_tolerance: float
     noise: bool
+    sensors: dict
     standoff: float
     coverage_every: float
     trajectory_hz: float
@@ -214,6 +217,9 @@ def parse_config(doc, source="<config>", base=Path("."), default_name="sweep"):
     if not isinstance(noise, bool):
         _fail(f"{source}: noise", f"expected true or false, got {noise!r}")
     standoff = _number(doc.get("standoff", 0.02), f"{source}: standoff", lo=0, hi=1.0)
+    sensors = doc.get("sensors", {}) or {}
+    _check_keys(sensors, SENSOR_KEYS, f"{source}: sensors")
+    sensors = {k: _number(v, f"{source}: sensors.{k}", lo=0, hi=10) for k, v in sorted(sensors.items())}
     outputs = doc.get("outputs", {}) or {}
     _check_keys(outputs, OUTPUT_KEYS, f"{source}: outputs")
     coverage_every = _number(outputs.get("coverage_every", 10.0), f"{source}: outputs.coverage_every",
@@ -238,13 +244,13 @@ def parse_config(doc, source="<config>", base=Path("."), default_name="sweep"):
         "worlds": [{"kind": w.kind, "label": w.label, **w.identity,
                     "world_seeds": list(w.world_seeds)} for w in worlds],
         "seeds": list(seeds), "duration": duration, "dt": dt, "task": task,
-        "goal_tolerance": goal_tolerance, "noise": noise, "standoff": standoff,
+        "goal_tolerance": goal_tolerance, "noise": noise, "sensors": sensors, "standoff": standoff,
         "outputs": {"coverage_every": coverage_every, "trajectory_hz": trajectory_hz},
         "quick": quick,
     }
     digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()[:16]
     return SweepConfig(name, source, algorithms, worlds, seeds, duration, dt, task, goal_tolerance, noise,
-                       standoff, coverage_every, trajectory_hz, quick, resolved, digest)
+                       sensors, standoff, coverage_every, trajectory_hz, quick, resolved, digest)
 
 
 def _algorithms(value, where):
@@ -363,7 +369,8 @@ def expand(config, quick=False):
                     identity = run_identity(algorithm, world, world_seed, seed, duration, config)
                     run_id = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
                     runs.append(RunSpec(run_id, algorithm, world, world_seed, seed, duration, config.dt,
-                                        config.task, config.goal_tolerance, config.noise, config.standoff))
+                                        config.task, config.goal_tolerance, config.noise, config.standoff,
+                                        config.sensors))
     return sorted(runs, key=lambda r: r.run_id)
 
 
@@ -373,5 +380,5 @@ def run_identity(algorithm, world, world_seed, seed, duration, config):
         "algorithm": algorithm.name, "params": algorithm.params, "task": config.task,
         "world": world.identity, "world_seed": world_seed, "seed": seed, "duration": duration,
         "dt": config.dt, "goal_tolerance": config.goal_tolerance, "noise": config.noise,
-        "standoff": config.standoff, "trajectory_hz": config.trajectory_hz,
+        "standoff": config.standoff, "trajectory_hz": config.trajectory_hz, "sensors": config.sensors,
     }

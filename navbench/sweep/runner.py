@@ -47,7 +47,7 @@ def base_row(run):
 def episode_of(run, world, trajectory_hz):
     return Episode(run.algorithm.name, world, params=run.algorithm.params, seed=run.seed,
                    duration=run.duration, task=run.task, goal_tolerance=run.goal_tolerance,
-                   standoff=run.standoff, noise=run.noise, trajectory_hz=trajectory_hz)
+                   standoff=run.standoff, noise=run.noise, trajectory_hz=trajectory_hz, sensors=run.sensors)
 
 
 def _decimate(curve, every):

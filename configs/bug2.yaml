@@ -1,0 +1,22 @@
+# Target reaching: Bug2 against the vacuum patterns on time and distance to a target,
+# as the study compares them, in random cluttered rooms and the U-shaped trap.
+name: bug2
+description: Bug2 vs the coverage patterns at reaching a target (success, time, path over shortest, SPL).
+algorithms:
+  - bug2
+  - {name: bug2, params: {localisation: odometry}, label: bug2-odometry}
+  - random
+  - spiral_rect
+  - snake_lanes
+worlds:
+  - scenario: u_trap
+  - random: {size: [5.0, 5.0], clutter: 0.1}
+    world_seeds: 20
+    label: clutter 0.10
+  - random: {size: [5.0, 5.0], clutter: 0.2}
+    world_seeds: 20
+    label: clutter 0.20
+seeds: 2
+duration: 900
+task: goal
+quick: {worlds: 2, seeds: 1, duration: 300}
