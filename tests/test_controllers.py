@@ -81,8 +81,16 @@ def test_determinism_rollout(name):
     a = run_episode(Episode(name, world_for(cls), seed=5, duration=20.0))
     b = run_episode(Episode(name, world_for(cls), seed=5, duration=20.0))
     np.testing.assert_array_equal(a.trajectory, b.trajectory)
-    assert {k: v for k, v in a.metrics.items() if not k.endswith("_wall_s")} == pytest.approx(
-        {k: v for k, v in b.metrics.items() if not k.endswith("_wall_s")}, nan_ok=True)
+    assert same_metrics(a.metrics, b.metrics)
+
+
+def same_metrics(a, b):
+    """Bit-identical metrics (NaN equal to NaN), wall-clock entries aside."""
+    keys = {k for k in a if not k.endswith("_wall_s")}
+    if keys != {k for k in b if not k.endswith("_wall_s")}:
+        return False
+    same = lambda x, y: x == y or (isinstance(x, float) and isinstance(y, float) and np.isnan(x) and np.isnan(y))
+    return all(same(a[k], b[k]) for k in keys)
 
 
 @pytest.mark.parametrize("name", ALL)
