@@ -7,9 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from navbench import __version__
@@ -27,22 +25,17 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _atomic_write(path, write):
-    """Call ``write(tmp_path)`` and move the result to ``path`` only if it succeeded."""
+    """Write ``path`` atomically (see :func:`navbench.fileio.atomic_write`); bad folders are usage errors."""
+    from navbench.fileio import atomic_write
+
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise UsageError(f"{path}: folder {folder} does not exist")
     try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=path.suffix)
-    except OSError as exc:
+        atomic_write(path, write)
+    except PermissionError as exc:
         raise UsageError(f"{path}: cannot write ({exc.strerror})") from None
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _world_from_args(args):

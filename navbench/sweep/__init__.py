@@ -20,7 +20,8 @@ import pandas as pd
 from navbench.sweep.config import ConfigError, expand, load_config
 from navbench.sweep.executors import EXECUTORS, default_workers, make_batches
 from navbench.sweep.runner import run_batch
-from navbench.sweep.storage import RunStore, atomic_write, write_tables
+from navbench.fileio import atomic_write
+from navbench.sweep.storage import RunStore, write_tables
 
 #: Simulated robot-seconds per wall-clock second per core, measured on the 2-core development machine
 #: (IR sensors, 16 worlds in a batch); a lidar costs about three times more.

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from navbench.fileio import atomic_write
 from navbench.metrics.coverage import THRESHOLDS
 from navbench.sweep.runner import RunRecord
 
@@ -39,19 +38,6 @@ RUNS_SCHEMA = pa.schema(
 COVERAGE_SCHEMA = pa.schema([("run_id", pa.string()), ("t", pa.float64()), ("coverage", pa.float64())])
 TRAJECTORY_SCHEMA = pa.schema([("run_id", pa.string()), ("t", pa.float64()), ("x", pa.float64()),
                                ("y", pa.float64()), ("theta", pa.float64())])
-
-
-def atomic_write(path, write):
-    """Call ``write(tmp_path)``, then rename onto ``path``: readers never see a partial file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class RunStore:
