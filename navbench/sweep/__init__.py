@@ -71,6 +71,10 @@ def estimate(config, runs, workers=None):
 def check(config_path, quick=False, workers=None):
     """Validate a config and every world of its expansion: (config, runs, estimate, worlds)."""
     config = load_config(config_path)
+    if is_grid(config):
+        seeds = config.seeds[:1] if quick else config.seeds
+        n = len(seeds) * len(config.algorithms)
+        return config, [], Estimate(n, 0.0, 0.001 * n, 200.0 * n), {}
     runs = expand(config, quick=quick)
     worlds = _build_worlds(runs)
     return config, runs, estimate(config, runs, workers), worlds
@@ -87,6 +91,13 @@ def _build_worlds(runs):
             except Exception as exc:
                 raise ConfigError(f"world {run.world.label!r} (world seed {run.world_seed}): {exc}") from None
     return worlds
+
+
+def is_grid(config):
+    """True for a ``mode: grid`` config (the discrete set-up of the study)."""
+    from navbench.sweep.grid_sweep import GridConfig
+
+    return isinstance(config, GridConfig)
 
 
 def default_out(config, quick):
@@ -154,6 +165,11 @@ def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False
               executor="local", progress=True, log=print):
     """Run a sweep; returns (counts dict, output folder). Raises ConfigError/SweepError for bad input."""
     config, runs, cost, worlds = check(config_path, quick=quick, workers=workers)
+    if is_grid(config):
+        from navbench.sweep.grid_sweep import run_grid_sweep
+
+        out = _prepare_folder(out or default_out(config, quick), config, resume, overwrite)
+        return run_grid_sweep(config, out, quick, log=log), out
     if cost.wall_seconds > MAX_HOURS * 3600 and not force:
         raise SweepError(f"{config.source}: estimated {_duration(cost.wall_seconds)} (over {MAX_HOURS:g} h); "
                          "pass --force to run it anyway")
@@ -208,6 +224,14 @@ def report(out, log=print):
 
     out = Path(out)
     runs = pd.read_parquet(out / "runs.parquet")
+    manifest = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").exists() else {}
+    if manifest.get("config", {}).get("mode") == "grid":
+        from navbench.sweep.grid_sweep import grid_summary, grid_table
+
+        summary = grid_summary(runs)
+        atomic_write(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))
+        log(grid_table(summary).to_string())
+        return summary
     summary = summary_table(runs)
     paired = paired_table(runs)
     atomic_write(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))

@@ -23,7 +23,7 @@ from navbench.world import World, WorldError, random_world
 from navbench.world.generate import MAX_SIDE
 from navbench.world.scenarios import SCENARIOS
 
-TOP_KEYS = ("name", "description", "algorithms", "worlds", "seeds", "duration", "dt", "task",
+TOP_KEYS = ("name", "description", "mode", "algorithms", "worlds", "seeds", "duration", "dt", "task",
             "goal_tolerance", "noise", "sensors", "standoff", "outputs", "quick")
 SENSOR_KEYS = ("ir_noise", "ground_noise", "lidar_noise", "encoder_resolution", "odometry_noise", "ground_spot")
 WORLD_KINDS = ("scenario", "random", "file")
@@ -191,6 +191,12 @@ def load_config(path):
         raise ConfigError(f"{path}: invalid YAML{where} ({problem})") from None
     if doc is None:
         raise ConfigError(f"{path}: the config is empty")
+    if isinstance(doc, dict) and doc.get("mode", "engine") != "engine":
+        if doc["mode"] != "grid":
+            raise ConfigError(f"{path}: mode: unknown mode {doc['mode']!r} (engine or grid)")
+        from navbench.sweep.grid_sweep import parse_grid_config
+
+        return parse_grid_config(doc, str(path), default_name=path.stem)
     return parse_config(doc, str(path), base=path.parent, default_name=path.stem)
 
 
