@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from navbench.sweep.config import ConfigError, expand, load_config
+from navbench.sweep.config import ConfigError, SuiteConfig, SweepConfig, expand, load_config
+from navbench.sweep.grid_sweep import GridConfig
 from navbench.sweep.executors import EXECUTORS, default_workers, make_batches
 from navbench.sweep.runner import run_batch
 from navbench.fileio import atomic_write
@@ -70,7 +71,12 @@ def estimate(config, runs, workers=None):
 
 def check(config_path, quick=False, workers=None):
     """Validate a config and every world of its expansion: (config, runs, estimate, worlds)."""
-    config = load_config(config_path)
+    config = load_config(config_path) if not isinstance(config_path, (GridConfig, SweepConfig)) else config_path
+    if isinstance(config, SuiteConfig):
+        checked = [check(part, quick=quick, workers=workers) for part in config.parts]
+        total = Estimate(sum(c[2].runs for c in checked), sum(c[2].robot_seconds for c in checked),
+                         sum(c[2].wall_seconds for c in checked), sum(c[2].output_bytes for c in checked))
+        return config, [], total, {}
     if is_grid(config):
         seeds = config.seeds[:1] if quick else config.seeds
         n = len(seeds) * len(config.algorithms)
@@ -95,8 +101,6 @@ def _build_worlds(runs):
 
 def is_grid(config):
     """True for a ``mode: grid`` config (the discrete set-up of the study)."""
-    from navbench.sweep.grid_sweep import GridConfig
-
     return isinstance(config, GridConfig)
 
 
@@ -165,6 +169,17 @@ def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False
               executor="local", progress=True, log=print):
     """Run a sweep; returns (counts dict, output folder). Raises ConfigError/SweepError for bad input."""
     config, runs, cost, worlds = check(config_path, quick=quick, workers=workers)
+    if isinstance(config, SuiteConfig):
+        if cost.wall_seconds > MAX_HOURS * 3600 and not force:
+            raise SweepError(f"{config.source}: estimated {_duration(cost.wall_seconds)} (over {MAX_HOURS:g} h); "
+                             "pass --force to run it anyway")
+        base = Path(out or default_out(config, quick))
+        totals = {"runs": 0, "computed": 0, "reused": 0, "failed": 0}
+        for part in config.parts:
+            counts, _ = run_sweep(part, out=base / part.name, workers=workers, resume=resume, overwrite=overwrite,
+                                  quick=quick, force=True, executor=executor, progress=progress, log=log)
+            totals = {k: totals[k] + counts[k] for k in totals}
+        return totals, base
     if is_grid(config):
         from navbench.sweep.grid_sweep import run_grid_sweep
 

@@ -191,6 +191,8 @@ def load_config(path):
         raise ConfigError(f"{path}: invalid YAML{where} ({problem})") from None
     if doc is None:
         raise ConfigError(f"{path}: the config is empty")
+    if isinstance(doc, dict) and "include" in doc:
+        return parse_suite(doc, path)
     if isinstance(doc, dict) and doc.get("mode", "engine") != "engine":
         if doc["mode"] != "grid":
             raise ConfigError(f"{path}: mode: unknown mode {doc['mode']!r} (engine or grid)")
@@ -198,6 +200,37 @@ def load_config(path):
 
         return parse_grid_config(doc, str(path), default_name=path.stem)
     return parse_config(doc, str(path), base=path.parent, default_name=path.stem)
+
+
+@dataclass(frozen=True)
+class SuiteConfig:
+    """A config that runs other configs, each into a subfolder: ``include: [a.yaml, b.yaml]``."""
+
+    name: str
+    source: str
+    parts: tuple  # loaded configs
+    hash: str
+
+
+def parse_suite(doc, path):
+    _check_keys(doc, ("name", "description", "include"), str(path))
+    files = doc["include"]
+    if not isinstance(files, list) or not files:
+        _fail(f"{path}: include", "expected a non-empty list of config files")
+    parts = []
+    for i, name in enumerate(files):
+        sub = Path(str(name)) if Path(str(name)).is_absolute() else path.parent / str(name)
+        if sub.resolve() == path.resolve():
+            _fail(f"{path}: include[{i}]", "a suite cannot include itself")
+        config = load_config(sub)
+        if isinstance(config, SuiteConfig):
+            _fail(f"{path}: include[{i}]", f"{sub} is itself a suite; include its configs directly")
+        parts.append(config)
+    names = [c.name for c in parts]
+    if len(set(names)) != len(names):
+        _fail(f"{path}: include", f"two included configs share a name: {names}")
+    digest = hashlib.sha256("".join(c.hash for c in parts).encode()).hexdigest()[:16]
+    return SuiteConfig(str(doc.get("name", path.stem)), str(path), tuple(parts), digest)
 
 
 def parse_config(doc, source="<config>", base=Path("."), default_name="sweep"):
