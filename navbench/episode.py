@@ -19,6 +19,7 @@ from navbench.algorithms.base import TASKS
 from navbench.metrics.coverage import THRESHOLDS, CoverageGrid
 from navbench.metrics.motion import MotionMetrics
 from navbench.metrics.navigation import redundancy, shortest_path_length, spl
+from navbench.metrics.tasks import line_scores, wall_score
 from navbench.world import epuck
 from navbench.world.noise import Streams
 from navbench.world.sensors import SensorConfig
@@ -266,10 +267,13 @@ def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, 
     }
     for thr, t in zip(THRESHOLDS, t_cov):
         metrics[f"t_cov_{int(round(thr * 100))}"] = float(t)
+    trajectory = np.array(recorder.rows[b], dtype=float).reshape(-1, 4)
+    metrics.update(line_scores(ep.world, trajectory))
+    metrics["wall_score"] = wall_score(ep.world, trajectory) if task == "wall" else math.nan
     return Result(
         episode=ep,
         metrics=metrics,
-        trajectory=np.array(recorder.rows[b], dtype=float).reshape(-1, 4),
+        trajectory=trajectory,
         contacts=np.array(motion.onsets[b], dtype=float),
         coverage_curve=np.array(recorder.cov[b], dtype=float).reshape(-1, 2),
     )

@@ -80,3 +80,50 @@ def test_goal_time_and_contacts_are_recorded_in_any_world():
     assert m["collisions"] == 1 and len(r.contacts) == 1  # the far wall, pressed against until the end
     assert r.contacts[0] == pytest.approx((2.0 - R - 0.5) / 0.1256, abs=0.2)
     assert m["contact_time_s"] == pytest.approx(15.0 - r.contacts[0], abs=0.1)
+
+
+def _along(path, n, offset=0.0, laps=1.0):
+    """A trajectory (n, 4) along a closed path, ``offset`` m to its left, covering ``laps``."""
+    import shapely
+
+    s = (np.arange(n) / (n - 1)) * laps % 1.0
+    pts = shapely.get_coordinates(shapely.line_interpolate_point(path, s, normalized=True))
+    ahead = shapely.get_coordinates(shapely.line_interpolate_point(path, (s + 1e-4) % 1.0, normalized=True))
+    heading = np.arctan2(ahead[:, 1] - pts[:, 1], ahead[:, 0] - pts[:, 0])
+    pts = pts + offset * np.c_[-np.sin(heading), np.cos(heading)]
+    return np.c_[np.arange(n) * 0.1, pts, heading]
+
+
+def test_line_scores_of_known_trajectories():
+    from navbench.metrics.tasks import line_scores
+
+    world = scenario("line_track")
+    exact = line_scores(world, _along(world.lines[0].path, 2000))
+    assert exact["laps"] == pytest.approx(1.0, abs=1e-3) and exact["line_distance_m"] < 1e-6
+    assert np.isnan(exact["rejoin_fraction"])  # no box on this track
+    off = line_scores(world, _along(world.lines[0].path, 2000, offset=0.005, laps=1.5))
+    assert off["laps"] == pytest.approx(1.5, abs=1e-3) and off["line_distance_m"] == pytest.approx(0.005, abs=2e-4)
+    none = line_scores(scenario("empty_room"), _along(world.lines[0].path, 10))
+    assert all(np.isnan(v) for v in none.values())
+
+
+def test_rejoin_is_scored_after_each_box():
+    from navbench.metrics.tasks import line_scores
+
+    world = scenario("line_track_boxes")
+    on_line = line_scores(world, _along(world.lines[0].path, 4000))
+    assert on_line["rejoin_fraction"] == 1.0
+    away = line_scores(world, _along(world.lines[0].path, 4000, offset=0.05))
+    assert away["rejoin_fraction"] == 0.0
+
+
+def test_wall_score_of_known_trajectories():
+    from navbench.metrics.tasks import WALL_DISTANCE, _room_outline, wall_score
+
+    world = scenario("wall_room")
+    ideal = _room_outline(world).buffer(-WALL_DISTANCE, join_style="mitre").exterior
+    assert wall_score(world, _along(ideal, 5000)) == pytest.approx(1.0, abs=0.01)
+    half_way = wall_score(world, _along(ideal, 5000, offset=WALL_DISTANCE / 2))
+    assert 0.4 < half_way < 0.6
+    parked = np.array([[t, 1.0, 1.0, 0.0] for t in range(100)])
+    assert wall_score(world, parked) < 0.05

@@ -20,7 +20,7 @@ from navbench.episode import Episode, run_episodes
 
 METRIC_COLUMNS = ("sim_time_s", "coverage", "redundancy", "path_length_m", "turning_rad", "collisions",
                   "contact_time_s", "success", "failed_flag", "time_to_goal_s", "shortest_path_m", "path_ratio",
-                  "spl")
+                  "spl", "laps", "line_distance_m", "rejoin_fraction", "wall_score")
 
 
 @dataclass

@@ -14,7 +14,8 @@ import pandas as pd
 
 from navbench.sweep.storage import COVERAGE_COLUMNS
 
-SUMMARY_METRICS = ("coverage", "path_length_m", "collisions", "time_to_goal_s", "success") + tuple(COVERAGE_COLUMNS)
+SUMMARY_METRICS = ("coverage", "redundancy", "path_length_m", "collisions", "time_to_goal_s", "success", "spl",
+                   "path_ratio", "laps", "line_distance_m", "rejoin_fraction", "wall_score") + tuple(COVERAGE_COLUMNS)
 CONFIDENCE = 0.95
 BOOTSTRAP_SAMPLES = 2000
 
