@@ -166,7 +166,7 @@ def cmd_sweep(args):
         raise UsageError(f"--workers {args.workers}: must be between 1 and 1024")
     counts, _ = run_sweep(args.config, out=args.out, workers=args.workers, resume=args.resume,
                           overwrite=args.overwrite, quick=args.quick, force=args.force,
-                          progress=not args.no_progress)
+                          executor=args.executor, scheduler=args.scheduler, progress=not args.no_progress)
     return 1 if counts["failed"] else 0
 
 
@@ -259,6 +259,9 @@ def build_parser():
     sweep.add_argument("--quick", action="store_true", help="a reduced version: a few worlds and seeds, short")
     sweep.add_argument("--force", action="store_true", help="run even if estimated at over 24 hours")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.add_argument("--executor", default="local", metavar="NAME",
+                       help="local (a process pool here, the default) or dask (an existing cluster)")
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="the Dask scheduler's address")
     sweep.set_defaults(func=cmd_sweep)
 
     chk = sub.add_parser("check", help="validate a sweep config and estimate its cost, writing nothing")

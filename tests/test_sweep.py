@@ -228,3 +228,28 @@ def test_replay_reproduces_a_row_and_detects_a_tampered_one(reference, tmp_path,
     assert main(["replay", str(tampered), run_id]) == 1
     assert "NOT reproduced" in capsys.readouterr().out
     assert main(["replay", str(out), "0000"]) == 2
+
+
+def test_the_dask_executor_gives_the_same_tables(reference, tmp_path):
+    from distributed import LocalCluster
+
+    config, out, _ = reference
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        counts, folder = run_sweep(config, out=tmp_path / "dask", executor="dask", scheduler=cluster.scheduler_address,
+                                   progress=False, log=lambda *a: None)
+    assert counts["computed"] == 12
+    for x, y in zip(content(out), content(folder)):
+        pd.testing.assert_frame_equal(x, y)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["executor"]["name"] == "dask"
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error(reference, tmp_path, capsys):
+    config, _, _ = reference
+    code = main(["sweep", str(config), "--out", str(tmp_path / "x"), "--executor", "dask",
+                 "--scheduler", "tcp://127.0.0.1:1", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot reach the Dask scheduler" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+    assert main(["sweep", str(config), "--out", str(tmp_path / "y"), "--executor", "slurm"]) == 2

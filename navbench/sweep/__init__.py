@@ -19,7 +19,7 @@ import pandas as pd
 
 from navbench.sweep.config import ConfigError, SuiteConfig, SweepConfig, expand, load_config
 from navbench.sweep.grid_sweep import GridConfig
-from navbench.sweep.executors import EXECUTORS, default_workers, make_batches
+from navbench.sweep.executors import EXECUTORS, ExecutorError, default_workers, make_batches
 from navbench.sweep.runner import run_batch
 from navbench.fileio import atomic_write
 from navbench.sweep.storage import RunStore, write_tables
@@ -166,7 +166,7 @@ def _write_manifest(out, config, quick, counts, executor, status):
 
 
 def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False, quick=False, force=False,
-              executor="local", progress=True, log=print):
+              executor="local", scheduler=None, progress=True, log=print):
     """Run a sweep; returns (counts dict, output folder). Raises ConfigError/SweepError for bad input."""
     config, runs, cost, worlds = check(config_path, quick=quick, workers=workers)
     if isinstance(config, SuiteConfig):
@@ -177,7 +177,8 @@ def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False
         totals = {"runs": 0, "computed": 0, "reused": 0, "failed": 0}
         for part in config.parts:
             counts, _ = run_sweep(part, out=base / part.name, workers=workers, resume=resume, overwrite=overwrite,
-                                  quick=quick, force=True, executor=executor, progress=progress, log=log)
+                                  quick=quick, force=True, executor=executor, scheduler=scheduler,
+                                  progress=progress, log=log)
             totals = {k: totals[k] + counts[k] for k in totals}
         return totals, base
     if is_grid(config):
@@ -190,6 +191,10 @@ def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False
                          "pass --force to run it anyway")
     if executor not in EXECUTORS:
         raise SweepError(f"unknown executor {executor!r} (one of {', '.join(EXECUTORS)})")
+    try:
+        pool = EXECUTORS[executor](workers, scheduler=scheduler) if executor == "dask" else EXECUTORS[executor](workers)
+    except ExecutorError as exc:
+        raise SweepError(str(exc)) from None
     out = _prepare_folder(out or default_out(config, quick), config, resume, overwrite)
     store = RunStore(out)
     store.ensure()
@@ -201,7 +206,6 @@ def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False
     done = store.finished()
     todo = [r for r in runs if done.get(r.run_id) != "ok"]
     counts = {"runs": len(runs), "computed": 0, "reused": len(runs) - len(todo), "failed": 0}
-    pool = EXECUTORS[executor](workers)
     _write_manifest(out, config, quick, counts, {"name": executor, "workers": pool.workers}, "running")
     log(f"navbench sweep {config.name}: {len(runs)} runs ({counts['reused']} reused), "
         f"{pool.workers} workers -> {out}")

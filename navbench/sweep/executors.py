@@ -45,7 +45,46 @@ class LocalExecutor:
                 raise
 
 
-EXECUTORS = {"local": LocalExecutor}
+class DaskExecutor:
+    """An existing Dask distributed cluster, addressed by its scheduler (``tcp://HOST:PORT``).
+
+    Workers receive plain run specs (worlds are rebuilt there from their specs)
+    and must have navbench installed. An unreachable scheduler is a clear error.
+    """
+
+    name = "dask"
+
+    def __init__(self, workers=None, scheduler=None, timeout=10.0):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ExecutorError("the dask executor needs dask[distributed]: pip install 'navbench[dask]'") from None
+        if not scheduler:
+            raise ExecutorError("the dask executor needs --scheduler tcp://HOST:PORT")
+        try:
+            self.client = Client(scheduler, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise ExecutorError(f"cannot reach the Dask scheduler at {scheduler} ({exc})") from None
+        self.scheduler = scheduler
+        self.workers = workers or max(1, sum(self.client.nthreads().values()))
+
+    def map(self, fn, batches):
+        from distributed import as_completed as dask_completed
+
+        try:
+            with self.client.as_current():
+                futures = self.client.map(fn, batches, pure=False)
+                for future in dask_completed(futures):
+                    yield future.result()
+        finally:
+            self.client.close()
+
+
+class ExecutorError(ValueError):
+    """An executor that cannot be set up (unknown name, unreachable scheduler); exit code 2."""
+
+
+EXECUTORS = {"local": LocalExecutor, "dask": DaskExecutor}
 
 
 def make_batches(runs, batch_size=16):
