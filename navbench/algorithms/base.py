@@ -54,7 +54,10 @@ class Params:
     @classmethod
     def from_dict(cls, values, where="params"):
         """Validated parameters from a mapping: unknown keys get a "did you mean" hint."""
-        values = dict(values or {})
+        if values is None:
+            values = {}
+        if not isinstance(values, dict):
+            raise ParamError(f"{where}: expected a mapping of parameters, got {values!r}")
         names = [f.name for f in dataclasses.fields(cls)]
         hints = typing.get_type_hints(cls)
         for key in values:

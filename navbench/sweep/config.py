@@ -219,6 +219,8 @@ def parse_suite(doc, path):
         _fail(f"{path}: include", "expected a non-empty list of config files")
     parts = []
     for i, name in enumerate(files):
+        if not isinstance(name, str) or not name:
+            _fail(f"{path}: include[{i}]", f"expected a config file name, got {name!r}")
         sub = Path(str(name)) if Path(str(name)).is_absolute() else path.parent / str(name)
         if sub.resolve() == path.resolve():
             _fail(f"{path}: include[{i}]", "a suite cannot include itself")
@@ -339,13 +341,20 @@ def _worlds(value, where, base):
     return tuple(out)
 
 
+def _label(item, default, where):
+    label = item.get("label", default)
+    if not isinstance(label, str) or not label:
+        _fail(f"{where}.label", f"expected a non-empty string, got {label!r}")
+    return label
+
+
 def _scenario_world(item, where, base):
     name = item["scenario"]
-    if name not in SCENARIOS:
+    if not isinstance(name, str) or name not in SCENARIOS:
         close = difflib.get_close_matches(str(name), SCENARIOS, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         _fail(f"{where}.scenario", f"unknown scenario {name!r}{hint}")
-    return WorldSpec("scenario", str(item.get("label", name)), name)
+    return WorldSpec("scenario", _label(item, name, where), name)
 
 
 def _random_world(item, where, base):
@@ -377,11 +386,13 @@ def _random_world(item, where, base):
         _fail(f"{where}.random", str(exc))
     size = clean.get("size", [5.0, 5.0])
     default_label = f"random {size[0]:g}x{size[1]:g} clutter {clean.get('clutter', 0.15):g}"
-    return WorldSpec("random", str(item.get("label", default_label)), "random", generator=clean, world_seeds=seeds)
+    return WorldSpec("random", _label(item, default_label, where), "random", generator=clean, world_seeds=seeds)
 
 
 def _file_world(item, where, base):
-    path = Path(str(item["file"]))
+    if not isinstance(item["file"], str) or not item["file"]:
+        _fail(f"{where}.file", f"expected a GeoJSON file name, got {item['file']!r}")
+    path = Path(item["file"])
     if not path.is_absolute():
         path = base / path
     try:
@@ -392,7 +403,7 @@ def _file_world(item, where, base):
         World.from_geojson(content, name=path.stem)
     except WorldError as exc:
         _fail(f"{where}.file", f"{path}: {exc}")
-    return WorldSpec("file", str(item.get("label", path.stem)), path.stem, path=str(path), content=content)
+    return WorldSpec("file", _label(item, path.stem, where), path.stem, path=str(path), content=content)
 
 
 def expand(config, quick=False):
