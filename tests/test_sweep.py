@@ -253,3 +253,23 @@ def test_an_unreachable_scheduler_is_a_one_line_error(reference, tmp_path, capsy
     assert code == 2 and "cannot reach the Dask scheduler" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
     assert main(["sweep", str(config), "--out", str(tmp_path / "y"), "--executor", "slurm"]) == 2
+
+
+def test_report_warns_when_stacks_are_mixed(reference, tmp_path):
+    import shutil
+
+    from navbench.sweep import report
+
+    _, out, _ = reference
+    mixed = tmp_path / "mixed"
+    shutil.copytree(out, mixed)
+    runs = pd.read_parquet(mixed / "runs.parquet")
+    assert runs["stack"].nunique() == 1
+    runs.loc[0, "stack"] = "other-stack"
+    runs.to_parquet(mixed / "runs.parquet", index=False)
+    lines = []
+    report(mixed, log=lines.append)
+    assert any("different software stacks" in line for line in lines)
+    lines.clear()
+    report(out, log=lines.append)
+    assert not any("different software stacks" in line for line in lines)

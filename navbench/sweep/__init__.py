@@ -251,6 +251,10 @@ def report(out, log=print):
         atomic_write(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))
         log(grid_table(summary).to_string())
         return summary
+    stacks = sorted(runs["stack"].dropna().unique()) if "stack" in runs else []
+    if len(stacks) > 1:
+        log(f"warning: {out}: results of {len(stacks)} different software stacks are mixed here "
+            f"({', '.join(stacks)}); tables may not be reproducible bit for bit")
     summary = summary_table(runs)
     paired = paired_table(runs)
     atomic_write(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))

@@ -32,9 +32,25 @@ class RunRecord:
     trajectory: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # (T, 4) t, x, y, theta
 
 
+def stack_id():
+    """A short digest of the software stack that computes results (Python, numpy, pymunk, shapely, GEOS, navbench)."""
+    import hashlib
+    import platform
+
+    import pymunk
+    import shapely
+
+    import navbench
+
+    parts = (platform.python_version(), np.__version__, pymunk.version, shapely.__version__,
+             shapely.geos_version_string, navbench.__version__, platform.machine())
+    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:12]
+
+
 def base_row(run):
     """The identifying columns of a run's row."""
     return {
+        "stack": stack_id(),
         "run_id": run.run_id,
         "algorithm": run.algorithm.label,
         "world": run.world.name,

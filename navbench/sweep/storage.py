@@ -34,7 +34,7 @@ RUNS_SCHEMA = pa.schema(
      ("rejoin_fraction", pa.float64()), ("wall_score", pa.float64())]
     + [(c, pa.float64()) for c in COVERAGE_COLUMNS]
     + [("final_x", pa.float64()), ("final_y", pa.float64()), ("final_theta", pa.float64()),
-       ("run_wall_s", pa.float64()), ("batch_wall_s", pa.float64())]
+       ("stack", pa.string()), ("run_wall_s", pa.float64()), ("batch_wall_s", pa.float64())]
 )
 COVERAGE_SCHEMA = pa.schema([("run_id", pa.string()), ("t", pa.float64()), ("coverage", pa.float64())])
 TRAJECTORY_SCHEMA = pa.schema([("run_id", pa.string()), ("t", pa.float64()), ("x", pa.float64()),
