@@ -273,3 +273,14 @@ def test_report_warns_when_stacks_are_mixed(reference, tmp_path):
     lines.clear()
     report(out, log=lines.append)
     assert not any("different software stacks" in line for line in lines)
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused(reference, tmp_path, capsys):
+    config, _, _ = reference
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    code = main(["sweep", str(config), "--out", str(blocker / "out"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot write" in err and len(err.strip().splitlines()) == 1
+    code = main(["sweep", str(config), "--out", str(blocker), "--no-progress"])
+    assert code == 2 and "not a folder" in capsys.readouterr().err
