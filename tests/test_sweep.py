@@ -10,7 +10,7 @@ import pytest
 
 from navbench.cli import main
 from navbench.sweep import run_sweep
-from navbench.sweep.config import ConfigError, expand, load_config
+from navbench.sweep.config import expand, load_config
 from navbench.sweep.storage import RUNS_SCHEMA
 
 SMALL = """

@@ -24,13 +24,13 @@ flags robots whose controller has decided that the task cannot be done
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import typing
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
+from navbench.hints import did_you_mean
 from navbench.world.epuck import MAX_WHEEL_SPEED
 
 SOURCES = ("study", "Webots", "ours")
@@ -62,8 +62,7 @@ class Params:
         hints = typing.get_type_hints(cls)
         for key in values:
             if key not in names:
-                close = difflib.get_close_matches(str(key), names, n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
+                hint = did_you_mean(key, names)
                 valid = ", ".join(names) or "none"
                 raise ParamError(f"{where}: unknown parameter {key!r}{hint} (valid: {valid})")
         out = {}

@@ -7,10 +7,10 @@ register theirs with :func:`register` or name them as ``package.module:Class``
 
 from __future__ import annotations
 
-import difflib
 import importlib
 
 from navbench.algorithms.base import Controller
+from navbench.hints import did_you_mean
 
 BUILTIN_MODULES = (
     "navbench.algorithms.constant",
@@ -62,8 +62,7 @@ def get(name):
     registry = available()
     if name in registry:
         return registry[name]
-    close = difflib.get_close_matches(str(name), registry, n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
+    hint = did_you_mean(name, registry)
     raise UnknownAlgorithm(f"unknown algorithm {name!r}{hint} (see `navbench algorithms`)")
 
 

@@ -233,7 +233,6 @@ class SpiralRect(_Vacuum):
 
     def act(self, obs):
         p = self.params
-        n = len(obs["pose"])
         odo = obs["odometry"]
         blocked, _ = self.encounter(obs)
         leg_length = p.lane_width * (1 + self.turns // 2)
@@ -273,7 +272,6 @@ class SnakeLanes(_Vacuum):
 
     def act(self, obs):
         p = self.params
-        n = len(obs["pose"])
         odo = obs["odometry"]
         blocked, _ = self.encounter(obs)
         state = self.state

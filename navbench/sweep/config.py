@@ -8,7 +8,6 @@ everything that defines the run and nothing about how it is executed.
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import json
 import math
@@ -19,6 +18,7 @@ import yaml
 
 from navbench.algorithms import ParamError, UnknownAlgorithm, registry
 from navbench.algorithms.base import TASKS
+from navbench.hints import did_you_mean
 from navbench.world import World, WorldError, random_world
 from navbench.world.generate import MAX_SIDE
 from navbench.world.scenarios import SCENARIOS
@@ -47,8 +47,7 @@ def _check_keys(mapping, allowed, where):
         _fail(where, f"expected a mapping, got {type(mapping).__name__}")
     for key in mapping:
         if key not in allowed:
-            close = difflib.get_close_matches(str(key), allowed, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = did_you_mean(key, allowed)
             _fail(where, f"unknown key {key!r}{hint} (valid: {', '.join(allowed)})")
 
 
@@ -351,8 +350,7 @@ def _label(item, default, where):
 def _scenario_world(item, where, base):
     name = item["scenario"]
     if not isinstance(name, str) or name not in SCENARIOS:
-        close = difflib.get_close_matches(str(name), SCENARIOS, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = did_you_mean(name, SCENARIOS)
         _fail(f"{where}.scenario", f"unknown scenario {name!r}{hint}")
     return WorldSpec("scenario", _label(item, name, where), name)
 

@@ -12,6 +12,7 @@ import pandas as pd
 
 from navbench import grid
 from navbench.fileio import atomic_write
+from navbench.hints import did_you_mean
 from navbench.sweep.config import ConfigError, _check_keys, _fail, _number, _seed_list
 from navbench.sweep.summary import _bootstrap_median
 
@@ -57,10 +58,7 @@ def parse_grid_config(doc, source, default_name):
         _fail(f"{source}: algorithms", "expected a non-empty list of grid policies")
     for i, name in enumerate(algorithms):
         if name not in grid.POLICIES:
-            import difflib
-
-            close = difflib.get_close_matches(str(name), grid.POLICIES, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = did_you_mean(name, grid.POLICIES)
             _fail(f"{source}: algorithms[{i}]", f"unknown grid policy {name!r}{hint}")
     seeds = _seed_list(doc.get("seeds", 10), f"{source}: seeds")
     max_steps = _number(doc.get("max_steps", 100_000), f"{source}: max_steps", lo=1, hi=10_000_000, integer=True)

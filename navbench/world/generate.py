@@ -13,7 +13,7 @@ import numpy as np
 import shapely
 from scipy import ndimage
 from shapely import affinity
-from shapely.geometry import LineString, Point, Polygon, box
+from shapely.geometry import LineString, Polygon, box
 
 from navbench.world.epuck import BODY_RADIUS
 from navbench.world.geometry import World, WorldError, arena_walls, thin_wall

@@ -6,12 +6,11 @@ walls stand outside it.
 
 from __future__ import annotations
 
-import difflib
-
 import numpy as np
 from shapely import affinity
-from shapely.geometry import LineString, Point, Polygon, box
+from shapely.geometry import LineString, Polygon, box
 
+from navbench.hints import did_you_mean
 from navbench.world.geometry import FloorLine, World, WorldError, arena_walls
 
 LINE_WIDTH = 0.015  #: m, narrower than the 20 mm between the outer ground sensors
@@ -135,8 +134,7 @@ def scenario(name):
     try:
         return SCENARIOS[name]()
     except KeyError:
-        close = difflib.get_close_matches(str(name), SCENARIOS, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = did_you_mean(name, SCENARIOS)
         raise WorldError(f"unknown scenario {name!r}{hint} (see `navbench scenarios`)") from None
 
 
