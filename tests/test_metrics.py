@@ -127,3 +127,11 @@ def test_wall_score_of_known_trajectories():
     assert 0.4 < half_way < 0.6
     parked = np.array([[t, 1.0, 1.0, 0.0] for t in range(100)])
     assert wall_score(world, parked) < 0.05
+
+
+def test_laps_count_either_way_round():
+    from navbench.metrics.tasks import line_scores
+
+    world = scenario("line_track")
+    backwards = _along(world.lines[0].path, 2000, laps=1.0)[::-1].copy()
+    assert line_scores(world, backwards)["laps"] == pytest.approx(1.0, abs=1e-3)

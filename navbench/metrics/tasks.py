@@ -2,8 +2,8 @@
 
 Line following (worlds with a floor line; the first line is the track):
 
-* ``laps``: signed progress along the closed track, in laps (its unwrapped
-  projection, normalised by the track length);
+* ``laps``: net progress along the track, in laps, whichever way round the
+  robot drives (its unwrapped projection, normalised by the track length);
 * ``line_distance_m``: mean distance of the body centre from the line's centre
   line while following it (samples within ``follow_band`` of the line and
   away from any box standing on it);
@@ -51,7 +51,7 @@ def line_scores(world, trajectory):
     line = world.lines[0]
     path = line.path
     progress, dist = _progress(path, trajectory[:, 1:3])
-    laps = float(progress[-1] - progress[0])
+    laps = float(abs(progress[-1] - progress[0]))
     mark = path.buffer(line.width / 2)
     length = path.length
     boxes = []
