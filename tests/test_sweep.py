@@ -121,15 +121,16 @@ def test_resume_refuses_a_changed_config(reference, tmp_path, capsys):
 def test_a_failing_run_is_recorded_and_the_rest_completes(tmp_path, capsys):
     config = write(tmp_path, """
         name: failing
-        algorithms: [random, "tests.plugins.broken:Broken"]
+        algorithms: [random, "tests.plugins.broken:Broken", "tests.plugins.broken:NanWheels"]
         worlds: [empty_room]
         duration: 3
     """)
     code = main(["sweep", str(config), "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
     assert code == 1
     runs = pd.read_parquet(tmp_path / "out" / "runs.parquet")
-    assert sorted(runs["status"]) == ["failed", "ok"]
-    assert "RuntimeError: controller bug" in runs.loc[runs["status"] == "failed", "error"].iloc[0]
+    assert sorted(runs["status"]) == ["failed", "failed", "ok"]
+    errors = " | ".join(runs.loc[runs["status"] == "failed", "error"])
+    assert "RuntimeError: controller bug" in errors and "wheel speeds must be finite" in errors
 
 
 @pytest.mark.parametrize(
