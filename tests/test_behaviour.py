@@ -67,7 +67,7 @@ def avoid_runs():
 
 
 def test_braitenberg_drives_ten_minutes_in_dense_clutter_with_few_contacts(avoid_runs):
-    # Measured: lidar 1 contact per 10 min; IR (the Webots weights) 17-25.
+    # Measured: lidar 1 contact per 10 min; IR (the Webots weights) 21 and 38 (seeds 0, 1).
     limits = {"braitenberg_lidar": 5, "braitenberg_ir": 40}
     for run in avoid_runs:
         assert run.metrics["collisions"] <= limits[run.metrics["algorithm"]], run.metrics
