@@ -51,6 +51,9 @@ def summary_table(runs):
                 continue
             if metric == "success":
                 values = group["success"].dropna().astype(float).to_numpy()
+                rows.append({"condition": condition, "algorithm": algorithm, "metric": "success_rate",
+                             "threshold": None, "n": int(len(values)), "median": float(values.mean()),
+                             "ci_low": np.nan, "ci_high": np.nan, "reached": np.nan})
             else:
                 values = _censored(group, metric)
             if metric == "time_to_goal_s" and group["success"].isna().all() and np.isinf(values).all():
@@ -118,9 +121,46 @@ def _fmt(value):
     return "inf" if not np.isfinite(value) else f"{value:.0f}"
 
 
+def goal_table(summary, condition):
+    """Goal reaching for one condition: success share, time to goal, path over shortest, SPL (medians [CI])."""
+    part = summary[summary["condition"] == condition].set_index(["algorithm", "metric"])
+    if "success" not in part.index.get_level_values("metric"):
+        return pd.DataFrame()
+    rows = {}
+    for algorithm in sorted(part.index.get_level_values("algorithm").unique()):
+        def cell(metric, fmt="{:.1f}"):
+            if (algorithm, metric) not in part.index:
+                return "-"
+            r = part.loc[(algorithm, metric)]
+            if np.isnan(r["median"]):
+                return "-"
+            return f"{fmt.format(r['median'])} [{fmt.format(r['ci_low'])}, {_fmt(r['ci_high']) if fmt == '{:.0f}' else fmt.format(r['ci_high'])}]"
+
+        success = part.loc[(algorithm, "success")] if (algorithm, "success") in part.index else None
+        rows[algorithm] = {
+            "success": "-" if success is None else f"{100 * _mean_success(summary, condition, algorithm):.0f}%",
+            "time to goal (s)": cell("time_to_goal_s", "{:.0f}"),
+            "path / shortest": cell("path_ratio", "{:.2f}"),
+            "SPL": cell("spl", "{:.2f}"),
+        }
+    return pd.DataFrame.from_dict(rows, orient="index")
+
+
+def _mean_success(summary, condition, algorithm):
+    row = summary[(summary["condition"] == condition) & (summary["algorithm"] == algorithm)
+                  & (summary["metric"] == "success_rate")]
+    return float(row["median"].iloc[0]) if len(row) else float("nan")
+
+
 def print_study_tables(summary, file=None):
-    """Print the study's table per world condition (simulated seconds)."""
+    """Print the study's table per world condition (simulated seconds); goal conditions get a goal table."""
     for condition in sorted(summary["condition"].unique()):
+        goals = goal_table(summary, condition)
+        if not goals.empty:
+            print(f"\nReaching the goal: success rate; time, path over shortest and SPL as median [95 % CI]"
+                  f"\ncondition: {condition}", file=file)
+            print(goals.to_string(), file=file)
+            continue
         table = study_table(summary, condition)
         if table.empty:
             continue
