@@ -263,7 +263,8 @@ def report(out, log=print):
 
     write_plots(out, runs, pd.read_parquet(out / "coverage.parquet"), pd.read_parquet(out / "trajectories.parquet"))
     buf = io.StringIO()
-    print_study_tables(summary, file=buf)
+    tasks = runs[runs["status"] == "ok"].groupby("condition")["task"].agg(lambda t: set(t.dropna())).to_dict()
+    print_study_tables(summary, file=buf, tasks=tasks)
     if buf.getvalue():
         log(buf.getvalue().rstrip())
     return summary

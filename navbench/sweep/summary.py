@@ -152,18 +152,45 @@ def _mean_success(summary, condition, algorithm):
     return float(row["median"].iloc[0]) if len(row) else float("nan")
 
 
-def print_study_tables(summary, file=None):
-    """Print the study's table per world condition (simulated seconds); goal conditions get a goal table."""
+KEY_METRICS = ("coverage", "collisions", "path_length_m", "laps", "line_distance_m", "rejoin_fraction", "wall_score")
+
+
+def metrics_table(summary, condition):
+    """Rows algorithms, columns the key metrics that exist here: 'median [CI]'."""
+    part = summary[(summary["condition"] == condition) & summary["metric"].isin(KEY_METRICS)]
+    part = part[part.groupby("metric")["median"].transform(lambda v: v.notna().any())]
+    if part.empty:
+        return pd.DataFrame()
+    digits = {"line_distance_m": 4, "collisions": 0, "path_length_m": 1}
+    cells = [f"{m:.{digits.get(k, 3)}f} [{lo:.{digits.get(k, 3)}f}, {hi:.{digits.get(k, 3)}f}]"
+             if np.isfinite(m) else "-" for k, m, lo, hi in zip(part["metric"], part["median"], part["ci_low"],
+                                                              part["ci_high"])]
+    table = part.assign(cell=cells).pivot(index="algorithm", columns="metric", values="cell")
+    return table[[m for m in KEY_METRICS if m in table.columns]]
+
+
+def print_study_tables(summary, file=None, tasks=None):
+    """Print a table per world condition, chosen by its task: coverage times (the study's table)
+    for coverage, goal reaching for goal, the key metrics otherwise.
+
+    ``tasks``: {condition: set of task names}; without it the table is chosen from the metrics.
+    """
     for condition in sorted(summary["condition"].unique()):
+        kinds = (tasks or {}).get(condition)
         goals = goal_table(summary, condition)
-        if not goals.empty:
+        if (kinds is None and not goals.empty) or (kinds is not None and "goal" in kinds):
             print(f"\nReaching the goal: success rate; time, path over shortest and SPL as median [95 % CI]"
                   f"\ncondition: {condition}", file=file)
             print(goals.to_string(), file=file)
             continue
-        table = study_table(summary, condition)
-        if table.empty:
-            continue
-        print(f"\nTime (simulated s) to reach each coverage: median [95 % CI] (share of runs that reached it)"
-              f"\ncondition: {condition}", file=file)
-        print(table.to_string(), file=file)
+        if kinds is None or "coverage" in kinds:
+            table = study_table(summary, condition)
+            if not table.empty:
+                print(f"\nTime (simulated s) to reach each coverage: median [95 % CI] (share of runs that reached it)"
+                      f"\ncondition: {condition}", file=file)
+                print(table.to_string(), file=file)
+                continue
+        key = metrics_table(summary, condition)
+        if not key.empty:
+            print(f"\nKey metrics: median [95 % CI]\ncondition: {condition}", file=file)
+            print(key.to_string(), file=file)
