@@ -120,3 +120,16 @@ def test_goal_task_ends_at_the_goal_whatever_the_algorithm():
 def test_base_class_demands_act():
     with pytest.raises(NotImplementedError):
         Controller().act({"pose": np.zeros((1, 3))})
+
+
+def test_declared_ranges_and_choices_are_enforced():
+    with pytest.raises(ParamError, match=r"turn_probability: must be in \[0, 1\]"):
+        get("random").Params.from_dict({"turn_probability": 1.5})
+    with pytest.raises(ParamError, match=r"threshold: must be in \(0, 1000\) raw"):
+        get("line_simple").Params.from_dict({"threshold": 0.0})
+    with pytest.raises(ParamError, match="must be 'left' or 'right'"):
+        get("wall_follow").Params.from_dict({"side": "up"})
+    with pytest.raises(ParamError, match="beams: must be >= 12"):
+        get("braitenberg_lidar").Params.from_dict({"beams": 11})
+    assert get("braitenberg_lidar").Params.from_dict({"beams": 12}).beams == 12
+    assert get("random").Params.from_dict({"turn_probability": 1.0}).turn_probability == 1.0

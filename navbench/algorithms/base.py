@@ -37,10 +37,30 @@ SOURCES = ("study", "Webots", "ours")
 TASKS = ("goal", "coverage", "line", "wall", "avoid", "none")
 
 
-def param(default, unit, source, doc):
-    """A controller parameter: default, unit (``"-"`` if none), source of the default, one-line doc."""
+def param(default, unit, source, doc, low=None, high=None, low_open=False, high_open=False, choices=None):
+    """A controller parameter: default, unit (``"-"`` if none), source of the default, one-line doc.
+
+    ``low``/``high`` bound numeric values (inclusive unless ``low_open``/``high_open``);
+    ``choices`` lists the allowed values of a string. :meth:`Params.validate` enforces both.
+    """
     assert source in SOURCES, source
-    return field(default=default, metadata={"unit": unit, "source": source, "doc": doc})
+    bounds = (low, high, low_open, high_open)
+    return field(default=default, metadata={"unit": unit, "source": source, "doc": doc, "bounds": bounds,
+                                            "choices": tuple(choices) if choices else None})
+
+
+def _bounds_violation(value, bounds):
+    """A description of the allowed range if ``value`` is outside ``bounds``, else None."""
+    low, high, low_open, high_open = bounds
+    below = low is not None and (value <= low if low_open else value < low)
+    above = high is not None and (value >= high if high_open else value > high)
+    if not (below or above):
+        return None
+    if high is None:
+        return f"must be {'>' if low_open else '>='} {low:g}"
+    if low is None:
+        return f"must be {'<' if high_open else '<='} {high:g}"
+    return f"must be in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
 
 class ParamError(ValueError):
@@ -81,6 +101,16 @@ class Params:
                 raise ParamError(f"{where}.{f.name}: must be finite, got {value!r}")
             if f.metadata.get("unit") == "rad/s" and isinstance(value, float) and abs(value) > MAX_WHEEL_SPEED:
                 raise ParamError(f"{where}.{f.name}: wheel speed {value:g} rad/s exceeds +/-{MAX_WHEEL_SPEED}")
+            choices = f.metadata.get("choices")
+            if choices and value not in choices:
+                options = " or ".join(repr(c) for c in choices)
+                raise ParamError(f"{where}.{f.name}: must be {options}, got {value!r}")
+            bounds = f.metadata.get("bounds")
+            if bounds and isinstance(value, (int, float)) and not isinstance(value, bool):
+                problem = _bounds_violation(value, bounds)
+                if problem:
+                    unit = f" {f.metadata['unit']}" if f.metadata["unit"] != "-" else ""
+                    raise ParamError(f"{where}.{f.name}: {problem}{unit}, got {value!r}")
 
     def to_dict(self):
         return dataclasses.asdict(self)

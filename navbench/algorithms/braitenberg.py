@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navbench.algorithms.base import Controller, ParamError, Params, no_failure, param
+from navbench.algorithms.base import Controller, Params, no_failure, param
 from navbench.algorithms.common import spin
 from navbench.algorithms.registry import register
 from navbench.world.epuck import MAX_WHEEL_SPEED
@@ -66,17 +66,10 @@ class LidarParams(Params):
     base_speed: float = param(3.14, "rad/s", "ours", "speed of both wheels with nothing in view "
                               "(the TurtleBot's 1.5 rad/s scaled to the e-puck: same 50 % of a useful top speed)")
     gain: float = param(6.0, "-", "Webots", "scale of the Gaussian coefficients (TurtleBot3 sample)")
-    beams: int = param(180, "-", "ours", "lidar beams over 360 degrees")
-    max_range: float = param(1.5, "m", "ours", "lidar range")
+    beams: int = param(180, "-", "ours", "lidar beams over 360 degrees", low=12)
+    max_range: float = param(1.5, "m", "ours", "lidar range", low=0.0, low_open=True)
     escape_distance: float = param(0.06, "m", "ours", "head-on return closer than this triggers the escape spin")
     escape_cone: float = param(0.35, "rad", "ours", "half-angle ahead watched by the escape rule")
-
-    def validate(self, where="params"):
-        super().validate(where)
-        if self.beams < 12:
-            raise ParamError(f"{where}.beams: needs at least 12 beams, got {self.beams}")
-        if self.max_range <= 0:
-            raise ParamError(f"{where}.max_range: must be positive, got {self.max_range}")
 
 
 @register

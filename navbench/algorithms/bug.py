@@ -99,8 +99,10 @@ REMEMBERED = [FRONT, DIAG, SIDE, FAR_SIDE, FAR_DIAG, FAR_FRONT]
 @dataclass(frozen=True)
 class Bug2Params(Params):
     localisation: str = param("perfect", "-", "study",
-                              "pose used: perfect (true pose) or odometry (dead-reckoned encoders)")
-    side: str = param("right", "-", "ours", "side the followed obstacle is kept on: right or left")
+                              "pose used: perfect (true pose) or odometry (dead-reckoned encoders)",
+                              choices=("perfect", "odometry"))
+    side: str = param("right", "-", "ours", "side the followed obstacle is kept on: right or left",
+                      choices=tuple(_CANONICAL))
     speed: float = param(6.28, "rad/s", "ours", "wheel speed when driving to the goal (the e-puck's maximum)")
     follow_speed: float = param(5.0, "rad/s", "ours", "wheel speed when following a boundary")
     turn_speed: float = param(4.0, "rad/s", "ours", "wheel speed of turns on the spot")
@@ -127,10 +129,6 @@ class Bug2Params(Params):
 
     def validate(self, where="params"):
         super().validate(where)
-        if self.localisation not in ("perfect", "odometry"):
-            raise ParamError(f"{where}.localisation: 'perfect' or 'odometry', got {self.localisation!r}")
-        if self.side not in _CANONICAL:
-            raise ParamError(f"{where}.side: 'right' or 'left', got {self.side!r}")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if isinstance(value, float) and f.name != "leave_margin" and value <= 0:

@@ -70,19 +70,13 @@ STANDBY, LOOKING_FOR_LINE, LINE_DETECTED, ON_LINE = 0, 1, 2, 3  #: LEM states (t
 
 @dataclass(frozen=True)
 class LineSimpleParams(Params):
-    max_speed: float = param(3.0, "rad/s", "ours", "wheel speed of the rule; the study names no value")
+    max_speed: float = param(3.0, "rad/s", "ours", "wheel speed of the rule; the study names no value",
+                             low=0.0, low_open=True)
     threshold: float = param(500.0, "raw", "Webots", "ground value below this: the sensor sees the line "
-                             "(the e-puck_line LEM black threshold)")
-    turn_ratio: float = param(0.5, "-", "study", "inner wheel / outer wheel when a side sensor sees the line")
-
-    def validate(self, where="params"):
-        super().validate(where)
-        if self.max_speed <= 0:
-            raise ParamError(f"{where}.max_speed: must be > 0 rad/s, got {self.max_speed!r}")
-        if not 0 < self.threshold < 1000:
-            raise ParamError(f"{where}.threshold: must be in (0, 1000) raw, got {self.threshold!r}")
-        if not -1 <= self.turn_ratio <= 1:
-            raise ParamError(f"{where}.turn_ratio: must be in [-1, 1], got {self.turn_ratio!r}")
+                             "(the e-puck_line LEM black threshold)", low=0.0, high=1000.0, low_open=True,
+                             high_open=True)
+    turn_ratio: float = param(0.5, "-", "study", "inner wheel / outer wheel when a side sensor sees the line",
+                              low=-1.0, high=1.0)
 
 
 @register

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navbench.algorithms.base import Controller, ParamError, Params, no_failure, param
+from navbench.algorithms.base import Controller, Params, no_failure, param
 from navbench.algorithms.common import PS_FRONT_WIDE, both, hold_heading, rotate_towards, spin
 from navbench.algorithms.registry import register
 from navbench.world.epuck import AXLE_LENGTH, BODY_RADIUS, WHEEL_RADIUS
@@ -83,12 +83,8 @@ class _Vacuum(Controller):
 
 @dataclass(frozen=True)
 class RandomParams(VacuumParams):
-    turn_probability: float = param(0.05, "-", "study", "chance per step of a random turn step in the open")
-
-    def validate(self, where="params"):
-        super().validate(where)
-        if not 0 <= self.turn_probability <= 1:
-            raise ParamError(f"{where}.turn_probability: must be in [0, 1], got {self.turn_probability}")
+    turn_probability: float = param(0.05, "-", "study", "chance per step of a random turn step in the open",
+                                    low=0.0, high=1.0)
 
 
 @register
@@ -120,12 +116,7 @@ class RandomVacuum(_Vacuum):
 @dataclass(frozen=True)
 class ZigzagParams(VacuumParams):
     arc_ratio: float = param(0.99, "-", "ours", "inner / outer wheel speed on the arcs (the study's 0.8 circles "
-                             "in place at the e-puck's scale)")
-
-    def validate(self, where="params"):
-        super().validate(where)
-        if not 0 <= self.arc_ratio <= 1:
-            raise ParamError(f"{where}.arc_ratio: must be in [0, 1], got {self.arc_ratio}")
+                             "in place at the e-puck's scale)", low=0.0, high=1.0)
 
 
 @register
@@ -205,13 +196,9 @@ class SnakeVacuum(_Vacuum):
 
 @dataclass(frozen=True)
 class LaneParams(VacuumParams):
-    lane_width: float = param(2 * BODY_RADIUS, "m", "study", "lane spacing / leg growth: the body width")
+    lane_width: float = param(2 * BODY_RADIUS, "m", "study", "lane spacing / leg growth: the body width",
+                              low=0.01, high=10.0)
     heading_tolerance: float = param(0.02, "rad", "ours", "a turn ends within this of its target heading")
-
-    def validate(self, where="params"):
-        super().validate(where)
-        if not 0.01 <= self.lane_width <= 10:
-            raise ParamError(f"{where}.lane_width: must be in [0.01, 10] m, got {self.lane_width}")
 
 
 DRIVE, TURN = 0, 1

@@ -21,23 +21,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navbench.algorithms.base import Controller, ParamError, Params, no_failure, param
+from navbench.algorithms.base import Controller, Params, no_failure, param
 from navbench.algorithms.common import both
 from navbench.algorithms.registry import register
 
 
 @dataclass(frozen=True)
 class WallParams(Params):
-    side: str = param("left", "-", "study", "wall kept on this side: left (the study) or right")
+    side: str = param("left", "-", "study", "wall kept on this side: left (the study) or right",
+                      choices=("left", "right"))
     max_speed: float = param(3.14, "rad/s", "ours", "wheel speed of the rule; the study names no value")
     front_threshold: float = param(120.0, "raw", "ours", "ps0/ps7 or the wall-side 45-degree sensor above this: front blocked (~5 cm)")
     side_threshold: float = param(100.0, "raw", "ours", "side sensors above this: wall on the side (~5.5 cm)")
     arc_ratio: float = param(0.25, "-", "study", "inner wheel / outer wheel while arcing to find the wall")
-
-    def validate(self, where="params"):
-        super().validate(where)
-        if self.side not in ("left", "right"):
-            raise ParamError(f"{where}.side: must be 'left' or 'right', got {self.side!r}")
 
 
 @register
