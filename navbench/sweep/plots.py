@@ -56,6 +56,24 @@ def write_plots(out, runs, coverage, trajectories):
     return [w for w in written if w]
 
 
+def _panels(plt, n, width, height):
+    """A figure with ``n`` panels, at most three a row: (fig, axes (n,))."""
+    cols = min(3, n)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    return fig, axes.ravel()[:n]
+
+
+def _save(plt, fig, path, title, dpi=100):
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def _coverage_plot(plt, cov, condition, path):
     if cov.empty:
         return None
@@ -80,22 +98,13 @@ def _coverage_plot(plt, cov, condition, path):
 def _trajectory_plot(plt, group, traj, world, condition, path):
     same_world = group[group["world_hash"] == group["world_hash"].iloc[0]]
     first = same_world.sort_values(["algorithm", "seed"]).groupby("algorithm").head(1)
-    n = len(first)
-    cols = min(3, n)
-    rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 4.5 * rows), squeeze=False)
-    for ax, (_, run) in zip(axes.ravel(), first.iterrows()):
+    fig, axes = _panels(plt, len(first), 4.5, 4.5)
+    for ax, (_, run) in zip(axes, first.iterrows()):
         draw_world(world, ax)
         t = traj[traj["run_id"] == run["run_id"]]
         ax.plot(t["x"], t["y"], lw=0.6, color="tab:blue", zorder=6)
         ax.set_title(f"{run['algorithm']} (seed {run['seed']})", fontsize=9)
-    for ax in axes.ravel()[n:]:
-        ax.axis("off")
-    fig.suptitle(f"example trajectories: {condition}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, f"example trajectories: {condition}")
 
 
 def _heatmap(plt, traj, world, condition, path):
@@ -104,22 +113,14 @@ def _heatmap(plt, traj, world, condition, path):
     algorithms = sorted(traj["algorithm"].unique())
     xmin, ymin, xmax, ymax = world.bounds
     bins = (max(10, int((xmax - xmin) / 0.1)), max(10, int((ymax - ymin) / 0.1)))
-    cols = min(3, len(algorithms))
-    rows = int(np.ceil(len(algorithms) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 4.2 * rows), squeeze=False)
-    for ax, algorithm in zip(axes.ravel(), algorithms):
+    fig, axes = _panels(plt, len(algorithms), 4.5, 4.2)
+    for ax, algorithm in zip(axes, algorithms):
         part = traj[traj["algorithm"] == algorithm]
         hist, xe, ye = np.histogram2d(part["x"], part["y"], bins=bins, range=[[xmin, xmax], [ymin, ymax]])
         ax.imshow(np.log1p(hist.T), origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="magma")
         ax.set_title(algorithm, fontsize=9)
         ax.set_aspect("equal")
-    for ax in axes.ravel()[len(algorithms):]:
-        ax.axis("off")
-    fig.suptitle(f"time spent (log samples per 10 cm cell): {condition}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, f"time spent (log samples per 10 cm cell): {condition}")
 
 
 def _goal_plot(plt, group, condition, path):
@@ -132,8 +133,4 @@ def _goal_plot(plt, group, condition, path):
     a2.set_ylabel("median path length (m)")
     for ax in (a1, a2):
         ax.tick_params(axis="x", rotation=30)
-    fig.suptitle(f"goal reaching: {condition}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, f"goal reaching: {condition}", dpi=110)
