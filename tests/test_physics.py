@@ -111,3 +111,24 @@ def test_inactive_worlds_stay_put():
         phys.step(np.full((2, 2), 6.28), active=np.array([True, False]))
     assert phys.poses[0, 0] > 2.55
     np.testing.assert_array_equal(phys.poses[1], world.start)
+
+
+def test_batch_physics_matches_its_pymunk_reference_twin_bit_for_bit():
+    """The C-API hot loop computes exactly what RobotSpace.step (pymunk's Python API) does."""
+    from navbench.world.epuck import wheel_to_body
+    from navbench.world.physics import RobotSpace
+
+    worlds = [random_world(s, size=(1.5, 1.5), clutter=0.25) for s in range(3)]
+    phys = BatchPhysics(worlds, DT, DEFAULT_SUBSTEPS)
+    twins = [RobotSpace(w, DT, DEFAULT_SUBSTEPS) for w in worlds]
+    rng = np.random.default_rng(0)
+    contacts = 0
+    for k in range(400):
+        wheels = rng.uniform(-2, 6.28, size=(3, 2)) if k % 25 else np.full((3, 2), 6.28)
+        phys.step(wheels)
+        for b, twin in enumerate(twins):
+            twin.step(*(float(x) for x in wheel_to_body(wheels[b, 0], wheels[b, 1])))
+            assert tuple(phys.poses[b]) == twin.pose()
+            assert phys.contact[b] == twin.in_contact()
+            contacts += phys.contact[b]
+    assert contacts > 20  # the comparison covered contacts too

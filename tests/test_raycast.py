@@ -391,3 +391,20 @@ def test_fan_angles_span_the_fov_mirror_symmetrically(n, fov):
     assert np.array_equal(a[::-1], -a)
     assert a[0] <= fov / 2 and a[-1] >= -fov / 2
     assert math.isclose(a[0] - a[-1], fov * (n - 1) / n, rel_tol=1e-12, abs_tol=1e-15)
+
+
+# -- 9. broad phase ----------------------------------------------------------
+@settings(max_examples=60, deadline=None)
+@given(origins=all_world_origins(), reach=st.floats(0.0, raycast.GRID_REACH))
+def test_grid_candidates_hold_every_primitive_within_reach(origins, reach):
+    """The grid's candidates are a superset of the brute-force scan's (its simple twin)."""
+    worlds = np.arange(len(WORLDS))[::-1]  # any order of worlds, any subset
+    centres = origins[worlds]
+    (owner, seg), (c_owner, circ) = GEOMETRY.candidates(centres, worlds, reach)
+    seg_idx, circ_idx = GEOMETRY.near(origins, reach)
+    got_segs = set(zip(worlds[owner].tolist(), seg.tolist()))
+    got_circs = set(zip(worlds[c_owner].tolist(), circ.tolist()))
+    assert {(int(GEOMETRY.segment_world[i]), int(i)) for i in seg_idx} <= got_segs
+    assert {(int(GEOMETRY.circle_world[i]), int(i)) for i in circ_idx} <= got_circs
+    assert all(GEOMETRY.segment_world[i] == w for w, i in got_segs)  # never another world's
+    assert all(GEOMETRY.circle_world[i] == w for w, i in got_circs)

@@ -13,15 +13,18 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 import shapely
+from pymunk._chipmunk import lib
 
 from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, wheel_to_body
 from navbench.world.geometry import _polygon_parts
+from navbench.world.raycast import BatchGeometry, point_segment_distance
 
 COLLISION_SLOP = 0.0002  #: m, allowed overlap before contacts push back
 MAX_DRIVE_FORCE = 1.0  #: N, traction limit of the drive joint (0.6 g on 0.16 kg)
 MAX_DRIVE_TORQUE = 0.05  #: N m, limit of the yaw joint
 SOLVER_ITERATIONS = 20
 ROBOT_CATEGORY = 0b10
+CONTACT_MARGIN = 0.005  #: m, contacts are looked up only for robots this close to a solid
 
 
 def convex_pieces(polygon):
@@ -81,7 +84,8 @@ class RobotSpace:
         The control body moves along the chord of the commanded arc (heading at
         mid-step, speed scaled by sinc), so after the step the robot stands
         where exact differential-drive kinematics put it, unless a contact
-        held it back.
+        held it back. (:class:`BatchPhysics` does the same through Chipmunk's
+        C API for speed; this is its reference twin.)
         """
         robot, control = self.robot, self.control
         half_turn = 0.5 * w * self.dt
@@ -109,21 +113,72 @@ class BatchPhysics:
 
     ``step(wheels (B, 2) rad/s)`` clamps wheel speeds to +/-6.28 rad/s;
     ``poses`` is (B, 3) (x, y, theta) m, m, rad; ``contact`` (B,) bool.
+
+    The hot loop calls Chipmunk's C functions directly (pymunk's
+    ``Space.step`` wrapper costs more than the step itself; it only adds
+    checks and callbacks this engine does not use), and asks pymunk for
+    contacts only where a robot is within :data:`CONTACT_MARGIN` of a solid.
+    It computes exactly what :meth:`RobotSpace.step` does (tests prove it).
     """
 
     def __init__(self, worlds, dt, substeps):
         self.spaces = [RobotSpace(w, dt, substeps) for w in worlds]
-        self.poses = np.array([s.pose() for s in self.spaces], dtype=float)
+        for s in self.spaces:
+            s.space.step(0.0)  # pymunk's body checks; Chipmunk returns at once for dt 0
+        self._c = [(s.space._space, s.robot._body, s.control._body) for s in self.spaces]
+        self.dt = float(dt)
+        self.dt_sub = self.dt / substeps
+        self.substeps = int(substeps)
+        self.poses = np.array([s.pose() for s in self.spaces], dtype=float).reshape(-1, 3)
         self.contact = np.zeros(len(worlds), dtype=bool)
+        self.solids = BatchGeometry.from_arrays([(w.segments, w.circles) for w in worlds])
 
     def step(self, wheels, active=None):
         """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""
         wheels = np.clip(np.asarray(wheels, dtype=float), -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
         v, w = wheel_to_body(wheels[:, 0], wheels[:, 1])
-        idx = range(len(self.spaces)) if active is None else np.flatnonzero(active)
-        for b in idx:
-            space = self.spaces[b]
-            space.step(float(v[b]), float(w[b]))
-            self.poses[b] = space.pose()
-            self.contact[b] = space.in_contact()
+        idx = np.arange(len(self.spaces)) if active is None else np.flatnonzero(active)
+        if len(idx) == 0:
+            return wheels
+        vx, vy, w_sub = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
+        self.poses[idx] = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), w_sub.tolist())
+        near = idx[self._near_solid(idx, BODY_RADIUS + CONTACT_MARGIN)]
+        self.contact[idx] = False
+        for b in near.tolist():
+            self.contact[b] = self.spaces[b].in_contact()
         return wheels
+
+    def _near_solid(self, idx, reach):
+        """(K,) bool: the robot of world ``idx[k]`` has a solid within ``reach`` (m) of its centre."""
+        centres = self.poses[idx, :2]
+        near = np.zeros(len(idx), dtype=bool)
+        (owner, seg), (c_owner, circ) = self.solids.candidates(centres, idx, reach)
+        s, c = self.solids.segments[seg], centres[owner]
+        near[owner[point_segment_distance(c[:, 0], c[:, 1], s[:, 0], s[:, 1], s[:, 2], s[:, 3]) <= reach]] = True
+        k, c = self.solids.circles[circ], centres[c_owner]
+        near[c_owner[np.hypot(c[:, 0] - k[:, 0], c[:, 1] - k[:, 1]) - k[:, 2] <= reach]] = True
+        return near
+
+    def _control_velocities(self, v, w, angle):
+        """The control body's velocity (K,), (K,) m/s and yaw rate (K,) rad/s: the chord of each arc."""
+        half_turn = 0.5 * w * self.dt
+        with np.errstate(invalid="ignore", divide="ignore"):
+            chord = v * np.where(half_turn != 0.0, np.sin(half_turn) / half_turn, 1.0)
+        mid = angle + half_turn
+        return chord * np.cos(mid), chord * np.sin(mid), w
+
+    def _advance(self, idx, vx, vy, w):
+        """Run the sub-steps of worlds ``idx``; returns their poses (K, 3)."""
+        set_w, set_v, space_step = lib.cpBodySetAngularVelocity, lib.cpBodySetVelocity, lib.cpSpaceStep
+        get_p, get_a = lib.cpBodyGetPosition, lib.cpBodyGetAngle
+        dt_sub, substeps = self.dt_sub, range(self.substeps)
+        out = []
+        for b, bvx, bvy, bw in zip(idx, vx, vy, w):
+            space, robot, control = self._c[b]
+            set_w(control, bw)
+            set_v(control, (bvx, bvy))
+            for _ in substeps:
+                space_step(space, dt_sub)
+            p = get_p(robot)
+            out.append((p.x, p.y, get_a(robot)))
+        return out

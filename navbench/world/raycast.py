@@ -18,10 +18,13 @@ hits nothing within ``max_range`` returns ``max_range``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 TWO_PI = 2.0 * np.pi
+GRID_CELL = 0.25  #: m, cell side of the static broad-phase grid
+GRID_REACH = 0.15  #: m, the largest reach the grid answers (IR rays, contacts); beyond it, a full scan
 
 
 def wrap_angle(a):
@@ -136,34 +139,119 @@ class BatchGeometry:
         circ_idx = np.flatnonzero(dc - self.circles[:, 2] <= reach)
         return seg_idx, circ_idx
 
+    @cached_property
+    def grid(self):
+        """The static broad phase: :class:`Grid` over every world."""
+        return Grid(self)
 
-def cast_rays_batch(geometry, centres, origins, angles, max_range):
+    def candidates(self, centres, worlds, reach):
+        """Primitives that may lie within ``reach`` (m) of ``centres`` (K, 2) in worlds ``worlds`` (K,).
+
+        Returns ((owner, segment) index pairs, (owner, circle) index pairs),
+        owner indexing ``centres``: a superset of the primitives within reach
+        (from the grid if ``reach <= GRID_REACH``, else every primitive of the world).
+        """
+        if reach <= GRID_REACH:
+            return self.grid.query(centres, worlds)
+        remap = np.full(self.n_worlds, -1)
+        remap[worlds] = np.arange(len(worlds))
+        seg_owner, circ_owner = remap[self.segment_world], remap[self.circle_world]
+        segs, circs = np.flatnonzero(seg_owner >= 0), np.flatnonzero(circ_owner >= 0)
+        return (seg_owner[segs], segs), (circ_owner[circs], circs)
+
+
+class Grid:
+    """A uniform grid per world listing the primitives within :data:`GRID_REACH` of each cell.
+
+    A primitive is listed in every cell its bounding box, grown by the reach,
+    overlaps, so a cell's list holds every primitive within the reach of any
+    point of the cell (and a few more).
+    """
+
+    def __init__(self, geometry):
+        g = geometry
+        lo = np.full((g.n_worlds, 2), np.inf)
+        hi = np.full((g.n_worlds, 2), -np.inf)
+        boxes = {"segments": _boxes_of_segments(g.segments), "circles": _boxes_of_circles(g.circles)}
+        for (blo, bhi), world in ((boxes["segments"], g.segment_world), (boxes["circles"], g.circle_world)):
+            np.minimum.at(lo, world, blo)
+            np.maximum.at(hi, world, bhi)
+        empty = ~np.isfinite(lo[:, 0])
+        lo[empty], hi[empty] = 0.0, 0.0
+        self.origin = lo - GRID_REACH
+        self.shape = np.maximum(np.ceil((hi + GRID_REACH - self.origin) / GRID_CELL).astype(np.int64), 1)  # nx, ny
+        sizes = self.shape[:, 0] * self.shape[:, 1]
+        self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        n_cells = int(sizes.sum())
+        self.segments = self._lists(*boxes["segments"], g.segment_world, n_cells)
+        self.circles = self._lists(*boxes["circles"], g.circle_world, n_cells)
+
+    def _cell(self, xy, worlds):
+        """(ix, iy) cell indices (clipped to the grid) of points ``xy`` (K, 2) in ``worlds``."""
+        i = np.floor((xy - self.origin[worlds]) / GRID_CELL).astype(np.int64)
+        return np.clip(i, 0, self.shape[worlds] - 1)
+
+    def _lists(self, blo, bhi, world, n_cells):
+        """CSR (start (cells + 1,), items) of the primitives listed in each cell."""
+        i0 = self._cell(blo - GRID_REACH, world)
+        i1 = self._cell(bhi + GRID_REACH, world)
+        nx = i1[:, 0] - i0[:, 0] + 1
+        count = nx * (i1[:, 1] - i0[:, 1] + 1)
+        prim, k = _expand(np.zeros(len(count), dtype=np.int64), count)
+        cells = (self.offset[world[prim]] + (i0[prim, 1] + k // nx[prim]) * self.shape[world[prim], 0]
+                 + i0[prim, 0] + k % nx[prim])
+        order = np.argsort(cells, kind="stable")
+        start = np.concatenate([[0], np.cumsum(np.bincount(cells, minlength=n_cells))])
+        return start, prim[order]
+
+    def query(self, centres, worlds):
+        """((owner, segment), (owner, circle)) pairs of the cells holding ``centres`` (K, 2) in ``worlds`` (K,)."""
+        i = self._cell(centres, worlds)
+        cell = self.offset[worlds] + i[:, 1] * self.shape[worlds, 0] + i[:, 0]
+        out = []
+        for start, items in (self.segments, self.circles):
+            owner, pos = _expand(start[cell], start[cell + 1] - start[cell])
+            out.append((owner, items[pos]))
+        return tuple(out)
+
+
+def _boxes_of_segments(s):
+    return np.minimum(s[:, :2], s[:, 2:]), np.maximum(s[:, :2], s[:, 2:])
+
+
+def _boxes_of_circles(c):
+    return c[:, :2] - c[:, 2:3], c[:, :2] + c[:, 2:3]
+
+
+def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None):
     """Rays with individual origins in B worlds (IR sensors).
 
-    geometry: :class:`BatchGeometry` of B worlds; centres: (B, 2) robot centres,
-    m; origins: (B, R, 2) m; angles: (B, R) rad, world frame. Every origin must
-    lie within ``reach = max|origin - centre|`` of its centre. Returns (B, R) m.
+    geometry: :class:`BatchGeometry`; centres: (K, 2) robot centres, m, in
+    worlds ``worlds`` (K,) (default: world k for row k); origins: (K, R, 2) m;
+    angles: (K, R) rad, world frame. Every origin must lie within
+    ``reach = max|origin - centre|`` of its centre. Returns (K, R) m.
     """
-    n_worlds, n_rays = angles.shape
+    n_robots, n_rays = angles.shape
+    worlds = np.arange(n_robots) if worlds is None else np.asarray(worlds)
     reach = max_range + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
-    seg_idx, circ_idx = geometry.near(centres, reach)
-    out = np.full(n_worlds * n_rays, float(max_range))
+    out = np.full(n_robots * n_rays, float(max_range))
     dirs_x = np.cos(angles).ravel()
     dirs_y = np.sin(angles).ravel()
     ox = origins[..., 0].ravel()
     oy = origins[..., 1].ravel()
     ray_offsets = np.arange(n_rays)
-    for idx, world_of, prims, kernel in (
-        (seg_idx, geometry.segment_world, geometry.segments, ray_segment_distance),
-        (circ_idx, geometry.circle_world, geometry.circles, ray_circle_distance),
+    segs, circs = geometry.candidates(centres, worlds, reach)
+    for (owner, idx), prims, kernel in (
+        (segs, geometry.segments, ray_segment_distance),
+        (circs, geometry.circles, ray_circle_distance),
     ):
         if len(idx) == 0:
             continue
-        ray = (world_of[idx][:, None] * n_rays + ray_offsets).ravel()
+        ray = (owner[:, None] * n_rays + ray_offsets).ravel()
         prim = np.repeat(prims[idx], n_rays, axis=0)
         t = kernel(ox[ray], oy[ray], dirs_x[ray], dirs_y[ray], *prim.T)
         np.minimum.at(out, ray, t)
-    return out.reshape(n_worlds, n_rays)
+    return out.reshape(n_robots, n_rays)
 
 
 def fan_angles(n_beams, fov):
@@ -233,7 +321,8 @@ def cast_fan(geometry, origins, headings, n_beams, fov, max_range):
     circ_lo = np.arctan2(cy, cx) - headings[wc] - half
     circ_width = 2.0 * half
 
-    angles = fan_angles(n_beams, fov)
+    theta = headings[:, None] + fan_angles(n_beams, fov)  # (B, n_beams) world-frame beam angles
+    dirs_x, dirs_y = np.cos(theta).ravel(), np.sin(theta).ravel()
     for world_of, prims, lo, width, kernel in (
         (w, s, seg_lo, seg_width, ray_segment_distance),
         (wc, c, circ_lo, circ_width, ray_circle_distance),
@@ -244,7 +333,7 @@ def cast_fan(geometry, origins, headings, n_beams, fov, max_range):
         owner, beam = _expand(starts, counts)
         owner %= len(prims)
         wo = world_of[owner]
-        theta = headings[wo] + angles[beam]
-        t = kernel(origins[wo, 0], origins[wo, 1], np.cos(theta), np.sin(theta), *prims[owner].T)
-        np.minimum.at(out, wo * n_beams + beam, t)
+        ray = wo * n_beams + beam
+        t = kernel(origins[wo, 0], origins[wo, 1], dirs_x[ray], dirs_y[ray], *prims[owner].T)
+        np.minimum.at(out, ray, t)
     return out.reshape(n_worlds, n_beams)

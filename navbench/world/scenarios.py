@@ -122,10 +122,27 @@ def circle_room():
                  goal=(1.8, 1.0), name="circle_room")
 
 
+def bench_room():
+    """The ir-sim benchmark's room: 5 m x 5 m with 30 obstacles (15 pillars, 15 boxes) on a 6 x 5 grid."""
+    rng = np.random.default_rng(30)
+    obstacles, circles = [], []
+    for k in range(30):
+        i, j = k % 6, k // 6
+        x = (i + 0.5) * 5.0 / 6 + rng.uniform(-0.1, 0.1)
+        y = (j + 0.5) * 1.0 + rng.uniform(-0.1, 0.1)
+        if k % 2 == 0:
+            circles.append((x, y, rng.uniform(0.08, 0.18)))
+        else:
+            w, h = rng.uniform(0.15, 0.35, size=2)
+            obstacles.append(affinity.rotate(box(x - w / 2, y - h / 2, x + w / 2, y + h / 2), rng.uniform(0, 90)))
+    return World(walls=[arena_walls(5.0, 5.0)], obstacles=obstacles, circles=circles,
+                 start=(2.5, 3.0, 0.3), goal=(3.33, 4.0), name="bench_room")
+
+
 SCENARIOS = {
     f.__name__: f
     for f in (empty_room, line_track, line_track_boxes, epuck_line, wall_room, dense, u_trap,
-              enclosed_goal, circle_room)
+              enclosed_goal, circle_room, bench_room)
 }
 
 

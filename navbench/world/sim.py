@@ -121,7 +121,7 @@ class Simulation:
                    encoders=self.odometry.readings.copy(), contact=self.physics.contact.copy(), time=self.time)
         if cfg.ir:
             origins, angles = sensors_mod.ir_rays(poses)
-            dist = raycast.cast_rays_batch(geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE)
+            dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx)
             noise = self._noise("ir", 8, idx)
             obs["ir"][idx] = sensors_mod.ir_values(dist, None if noise is None else cfg.ir_noise * noise)
         if cfg.ground:

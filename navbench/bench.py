@@ -1,0 +1,278 @@
+"""Speed benchmarks: whole engine steps, each kernel alone, and a sweep.
+
+``navbench bench [--json]`` runs them. Every figure is a median of several
+timed repeats after a warm-up, and every ratio compares figures measured in
+the same run (the machine is shared and noisy; single wall-clock figures are
+not comparable across runs). The ir-sim comparison lives in ``benchmarks/``.
+
+Scenarios (all sensors at the 32 ms control rate):
+
+1. ``lidar_1``: one e-puck in ``bench_room`` (the ir-sim benchmark's room)
+   with a 180-beam 360-degree lidar (1.5 m), the 8 IR and 3 ground sensors
+   and the coverage grid, Braitenberg lidar control.
+2. ``lidar_64``: the same, 64 worlds in one batch.
+3. ``vacuum_64``: the vacuum set-up (IR, ground, coverage; no lidar) in 64
+   random 5 m x 5 m rooms of clutter 0.1, ``random`` control.
+4. ``sweep``: a sweep config run end to end (``configs/vacuum.yaml``,
+   ``--quick`` by default): wall time, real-time factor, peak memory per worker.
+5. kernels: physics, lidar, IR, ground, coverage, controller and RNG alone, at
+   batch 1 and 64, on the states of a short run of scenario 1 or 3.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+import statistics
+import time
+
+import numpy as np
+
+from navbench.algorithms.braitenberg import BraitenbergLidar
+from navbench.world import epuck
+
+CONTROL_STEP = epuck.CONTROL_STEP
+
+
+class FullSensorBraitenberg(BraitenbergLidar):
+    """Braitenberg lidar avoidance that also reads the IR and ground sensors (scenarios 1 and 2)."""
+
+    name = "braitenberg_lidar_full"
+
+    def sensor_settings(self):
+        return {**super().sensor_settings(), "ir": True, "ground": True}
+
+
+FULL_SENSOR_ALGORITHM = f"{__name__}:FullSensorBraitenberg"
+
+
+def _median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def scenario_episodes(name, n_steps):
+    """The episodes of scenario ``lidar_1``, ``lidar_64`` or ``vacuum_64``, ``n_steps`` control steps long."""
+    from navbench.episode import Episode
+    from navbench.world.generate import random_world
+    from navbench.world.scenarios import scenario
+
+    duration = n_steps * CONTROL_STEP
+    if name in ("lidar_1", "lidar_64"):
+        n = 1 if name == "lidar_1" else 64
+        room = scenario("bench_room")
+        return [Episode(FULL_SENSOR_ALGORITHM, room, seed=s, duration=duration, task="coverage")
+                for s in range(n)]
+    if name == "vacuum_64":
+        return [Episode("random", random_world(s, size=(5.0, 5.0), clutter=0.1), seed=s, duration=duration,
+                        task="coverage") for s in range(64)]
+    raise ValueError(f"unknown scenario {name!r}")
+
+
+def time_episodes(episodes, repeats=3):
+    """Median seconds per control step of the episode loop over ``episodes`` (set-up excluded)."""
+    from navbench.episode import run_episodes
+
+    n_steps = int(round(episodes[0].duration / CONTROL_STEP))
+    run_episodes(episodes[: len(episodes)])  # warm-up: caches, first-touch memory
+    walls = []
+    for _ in range(repeats):
+        results = run_episodes(episodes)
+        walls.append(results[0].metrics["episode_wall_s"] * len(results))
+    return statistics.median(walls) / n_steps
+
+
+def scenario_result(name, n_steps, repeats=3):
+    """steps/s and robot-steps/s of one scenario."""
+    episodes = scenario_episodes(name, n_steps)
+    per_step = time_episodes(episodes, repeats)
+    return {"batch": len(episodes), "step_ms": per_step * 1e3, "steps_per_s": 1.0 / per_step,
+            "robot_steps_per_s": len(episodes) / per_step}
+
+
+# ---------------------------------------------------------------- kernels
+
+
+def _recorded_states(name, batch, n_steps=60):
+    """A short run of scenario ``name`` cut to ``batch`` worlds: the simulation, controller and poses."""
+    from navbench.algorithms import registry
+    from navbench.episode import _sensor_config
+    from navbench.world.noise import Streams
+    from navbench.world.sim import Simulation
+
+    episodes = scenario_episodes(name, n_steps)[:batch]
+    worlds = [ep.world for ep in episodes]
+    controller = registry.get(episodes[0].algorithm)({})
+    config = _sensor_config(controller, True)
+    sim = Simulation(worlds, seeds=[ep.seed for ep in episodes], sensors=config)
+    obs = _observation(sim)
+    controller.reset(obs, Streams((w.hash, None, ep.seed) for w, ep in zip(worlds, episodes)))
+    poses = [sim.physics.poses.copy()]
+    for _ in range(n_steps):
+        wheels, _ = controller.act(obs)
+        sim.step(wheels)
+        obs = _observation(sim)
+        poses.append(sim.physics.poses.copy())
+    return sim, controller, obs, np.array(poses)
+
+
+def _observation(sim):
+    obs = sim.observe()
+    obs.update(step=sim.step_count, dt=sim.dt, start=np.zeros((sim.n_worlds, 3)),
+               goal=np.full((sim.n_worlds, 2), np.nan))
+    return obs
+
+
+def kernel_times(name, batch, repeats=5, inner=50):
+    """Seconds per call of each kernel of scenario ``name`` at ``batch`` worlds (median of repeats)."""
+    from navbench.metrics.coverage import CoverageGrid
+    from navbench.world import raycast
+    from navbench.world import sensors as sensors_mod
+    from navbench.world.noise import normal
+
+    sim, controller, obs, poses = _recorded_states(name, batch)
+    cfg = sim.config
+    pose = sim.physics.poses.copy()
+    geometry, lines, line_world, floor = sim._subset(np.arange(batch))
+    wheels, _ = controller.act(obs)
+    keys = sim.streams.keys("ir")
+    coverage = CoverageGrid(sim.worlds)
+    pairs = [(poses[k, :, :2], poses[k + 1, :, :2]) for k in range(len(poses) - 1)]
+
+    def loop(fn):
+        return lambda: [fn(k) for k in range(inner)]
+
+    def ir(_):
+        origins, angles = sensors_mod.ir_rays(pose)
+        dist = raycast.cast_rays_batch(geometry, pose[:, :2], origins, angles, epuck.IR_MAX_RANGE)
+        sensors_mod.ir_values(dist, cfg.ir_noise * normal(keys, 1, 8))
+
+    def ground(_):
+        points = sensors_mod.body_to_world(pose, epuck.GROUND_POSITIONS)
+        refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
+        sensors_mod.ground_values(refl, cfg.ground_noise * normal(keys, 1, 3))
+
+    def lidar(_):
+        ranges = raycast.cast_fan(geometry, pose[:, :2], pose[:, 2], cfg.lidar_beams, cfg.lidar_fov,
+                                  cfg.lidar_range)
+        sensors_mod.lidar_ranges(ranges, cfg.lidar_range, normal(keys, 1, cfg.lidar_beams), cfg.lidar_noise)
+
+    def rng(k):
+        for n in ((8, 3, cfg.lidar_beams, 2) if cfg.lidar else (8, 3, 2)):
+            normal(keys, k, n)
+
+    kernels = {
+        "physics": lambda k: sim.physics.step(wheels),
+        "ir": ir,
+        "ground": ground,
+        "coverage": lambda k: coverage.update(*pairs[k % len(pairs)]),
+        "controller": lambda k: controller.act(obs),
+        "rng": rng,
+    }
+    if cfg.lidar:
+        kernels["lidar"] = lidar
+    return {k: _median_time(loop(fn), repeats) / inner for k, fn in kernels.items()}
+
+
+#: Figures of ``../shared/performance.md`` for the same work, s per call (None: not given there).
+PERFORMANCE_NOTES = {
+    ("lidar", 64): 0.7e-3,
+    ("lidar", 1): 60e-6,
+    ("ir", 64): 0.17e-3,
+    ("coverage", 1): 20e-6,
+    ("coverage", 64): 64 * 1.8e-6,
+    ("rng", 64): 0.4e-3,
+}
+
+
+# ---------------------------------------------------------------- sweep
+
+
+def sweep_result(config_path, quick=True, workers=None):
+    """Run a sweep config into a temporary folder: wall time, real-time factor, peak memory per worker."""
+    import tempfile
+
+    from navbench.sweep import check, run_sweep
+    from navbench.sweep.executors import default_workers
+
+    _, runs, cost, _ = check(config_path, quick=quick)
+    n_workers = int(workers or default_workers())
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        counts, _ = run_sweep(config_path, out=os.path.join(tmp, "sweep"), workers=n_workers, quick=quick,
+                              progress=False, log=lambda *a: None)
+        wall = time.perf_counter() - t0
+    usage = resource.RUSAGE_CHILDREN if n_workers > 1 else resource.RUSAGE_SELF
+    return {
+        "config": os.fspath(config_path),
+        "quick": quick,
+        "runs": counts["runs"],
+        "failed": counts["failed"],
+        "workers": n_workers,
+        "wall_s": wall,
+        "robot_seconds": cost.robot_seconds,
+        "real_time_factor": cost.robot_seconds / wall,
+        "robot_s_per_s_per_worker": cost.robot_seconds / wall / n_workers,
+        "robot_steps_per_s_per_worker": cost.robot_seconds / CONTROL_STEP / wall / n_workers,
+        "peak_mb_per_worker": resource.getrusage(usage).ru_maxrss / 1024,  # Linux: kB
+    }
+
+
+# ---------------------------------------------------------------- all
+
+
+def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_sweep=True, sweep=True, log=print):
+    """Every benchmark; returns a JSON-able dict with the ratios."""
+    out = {"machine": machine(), "scenarios": {}, "kernels": {}, "ratios": {}}
+    for name, n in (("lidar_1", 5 * steps), ("lidar_64", steps), ("vacuum_64", steps)):
+        out["scenarios"][name] = res = scenario_result(name, n, repeats)
+        log(f"{name}: {res['step_ms']:.3f} ms/step, {res['robot_steps_per_s']:,.0f} robot-steps/s")
+    for scenario, batches in (("lidar_1", (1, 64)), ("vacuum_64", (1, 64))):
+        for batch in batches:
+            label = f"{scenario.split('_')[0]}@{batch}"
+            out["kernels"][label] = times = kernel_times(scenario if batch == 1 or scenario != "lidar_1"
+                                                         else "lidar_64", batch)
+            log(f"kernels {label}: " + ", ".join(f"{k} {v * 1e6:.0f} us" for k, v in times.items()))
+    ratios = out["ratios"]
+    for name, kernels in (("lidar_1", "lidar@1"), ("lidar_64", "lidar@64"), ("vacuum_64", "vacuum@64")):
+        total = sum(out["kernels"][kernels].values())
+        ratios[f"{name}_step_over_kernel_sum"] = out["scenarios"][name]["step_ms"] / 1e3 / total
+    for label, times in out["kernels"].items():
+        batch = int(label.split("@")[1])
+        for kernel, t in times.items():
+            note = PERFORMANCE_NOTES.get((kernel, batch))
+            if note:
+                ratios[f"{kernel}@{batch}_over_performance_notes"] = t / note
+    if sweep:
+        t0 = time.perf_counter()
+        out["sweep"] = res = sweep_result(sweep_config, quick=quick_sweep)
+        res["vacuum_64_same_minute"] = scenario_result("vacuum_64", steps, repeats)
+        ratios["sweep_per_worker_over_vacuum_64"] = (res["robot_steps_per_s_per_worker"]
+                                                     / res["vacuum_64_same_minute"]["robot_steps_per_s"])
+        log(f"sweep: {res['runs']} runs in {res['wall_s']:.1f} s ({time.perf_counter() - t0:.0f} s with the "
+            f"re-measured vacuum_64), {res['robot_s_per_s_per_worker']:,.0f} robot-s/s per worker, "
+            f"peak {res['peak_mb_per_worker']:.0f} MB per worker")
+    return out
+
+
+def machine():
+    """The machine the figures were measured on."""
+    import platform
+
+    import pymunk
+    import shapely
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return {"cpu": cpu, "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+            "python": platform.python_version(), "numpy": np.__version__, "pymunk": pymunk.version,
+            "shapely": shapely.__version__, "time": time.strftime("%Y-%m-%d %H:%M")}
