@@ -64,9 +64,9 @@ def point_segment_distance(px, py, ax, ay, bx, by):
     ex = bx - ax
     ey = by - ay
     length2 = ex * ex + ey * ey
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = ((px - ax) * ex + (py - ay) * ey) / length2
-    u = np.clip(np.where(length2 > 0.0, u, 0.0), 0.0, 1.0)
+    positive = length2 > 0.0
+    u = ((px - ax) * ex + (py - ay) * ey) / np.where(positive, length2, 1.0)
+    u = np.minimum(np.maximum(np.where(positive, u, 0.0), 0.0), 1.0)
     return np.hypot(px - (ax + u * ex), py - (ay + u * ey))
 
 
@@ -276,20 +276,18 @@ def _arc_to_beams(lo, width, n_beams, fov):
     u_start = (fov / 2.0 - hi) / res - 0.5
     u_start = u_start - per_turn * np.floor(u_start / per_turn)
     u_end = u_start + width / res
-    starts, counts = [], []
-    for shift in (0.0, per_turn):
-        first = np.clip(np.ceil(u_start - shift) - 1, 0, n_beams)
-        last = np.clip(np.floor(u_end - shift) + 1, -1, n_beams - 1)
-        starts.append(first.astype(np.int64))
-        counts.append(np.maximum(last - first + 1, 0).astype(np.int64))
-    return np.concatenate(starts), np.concatenate(counts)
+    u_start = np.concatenate([u_start, u_start - per_turn])
+    u_end = np.concatenate([u_end, u_end - per_turn])
+    first = np.minimum(np.maximum(np.ceil(u_start) - 1, 0), n_beams)
+    last = np.minimum(np.maximum(np.floor(u_end) + 1, -1), n_beams - 1)
+    return first.astype(np.int64), np.maximum(last - first + 1, 0).astype(np.int64)
 
 
 def _expand(starts, counts):
     """Flattened ranges: (owner index per element, value per element)."""
     owner = np.repeat(np.arange(len(counts)), counts)
-    offsets = np.cumsum(counts) - counts
-    value = starts[owner] + (np.arange(counts.sum()) - offsets[owner])
+    ends = np.cumsum(counts)
+    value = np.arange(ends[-1] if len(ends) else 0) - np.repeat(ends - counts - starts, counts)
     return owner, value
 
 
@@ -298,6 +296,12 @@ def cast_fan(geometry, origins, headings, n_beams, fov, max_range):
 
     origins: (B, 2) m; headings: (B,) rad. Returns (B, n_beams) m, exact in
     float64, ``max_range`` for beams that hit nothing within range.
+
+    What does not change along a primitive's beams (its offset from the
+    origin, the cross product in the segment test, the circle's power) is
+    computed once per primitive; per (primitive, beam) pair only the terms of
+    :func:`ray_segment_distance` and :func:`ray_circle_distance` that involve
+    the beam remain, in the same order, so the results are the same to the bit.
     """
     n_worlds = len(origins)
     out = np.full(n_worlds * n_beams, float(max_range))
@@ -310,7 +314,6 @@ def cast_fan(geometry, origins, headings, n_beams, fov, max_range):
     a0 = np.arctan2(s[:, 1] - oy, s[:, 0] - ox) - hd
     delta = wrap_angle(np.arctan2(s[:, 3] - oy, s[:, 2] - ox) - hd - a0)
     seg_lo = np.where(delta < 0.0, a0 + delta, a0)
-    seg_width = np.abs(delta)
 
     # Circles: centre bearing +- asin(r / d); the whole fan if the origin is inside.
     wc = geometry.circle_world[circ_idx]
@@ -318,22 +321,51 @@ def cast_fan(geometry, origins, headings, n_beams, fov, max_range):
     cx, cy = c[:, 0] - origins[wc, 0], c[:, 1] - origins[wc, 1]
     dist = np.hypot(cx, cy)
     half = np.where(dist > c[:, 2], np.arcsin(np.minimum(c[:, 2] / np.maximum(dist, 1e-300), 1.0)), np.pi)
-    circ_lo = np.arctan2(cy, cx) - headings[wc] - half
-    circ_width = 2.0 * half
 
+    # One expansion for both kinds, intervals ordered so that segments' pairs come first.
+    n_segs, n_prims = len(seg_idx), len(seg_idx) + len(circ_idx)
+    starts, counts = _arc_to_beams(np.concatenate([seg_lo, np.arctan2(cy, cx) - headings[wc] - half]),
+                                   np.concatenate([np.abs(delta), 2.0 * half]), n_beams, fov)
+    segs, circs = np.arange(n_segs), np.arange(n_segs, n_prims)
+    interval = np.concatenate([segs, segs + n_prims, circs, circs + n_prims])
+    starts, counts = starts[interval], counts[interval]
+    owner, beam = _expand(starts, counts)
+    owner = interval[owner] % n_prims
+    ray = np.concatenate([w, wc])[owner] * n_beams + beam
     theta = headings[:, None] + fan_angles(n_beams, fov)  # (B, n_beams) world-frame beam angles
-    dirs_x, dirs_y = np.cos(theta).ravel(), np.sin(theta).ravel()
-    for world_of, prims, lo, width, kernel in (
-        (w, s, seg_lo, seg_width, ray_segment_distance),
-        (wc, c, circ_lo, circ_width, ray_circle_distance),
-    ):
-        if len(prims) == 0:
-            continue
-        starts, counts = _arc_to_beams(lo, width, n_beams, fov)
-        owner, beam = _expand(starts, counts)
-        owner %= len(prims)
-        wo = world_of[owner]
-        ray = wo * n_beams + beam
-        t = kernel(origins[wo, 0], origins[wo, 1], dirs_x[ray], dirs_y[ray], *prims[owner].T)
-        np.minimum.at(out, ray, t)
+    dx, dy = np.cos(theta).ravel()[ray], np.sin(theta).ravel()[ray]
+    split = int(counts[: 2 * n_segs].sum())
+    t = np.empty(len(owner))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t[:split] = _fan_segments(s, ox, oy, owner[:split], dx[:split], dy[:split])
+        t[split:] = _fan_circles(c, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
+    np.minimum.at(out, ray, t)
     return out.reshape(n_worlds, n_beams)
+
+
+def _fan_segments(s, ox, oy, owner, dx, dy):
+    """:func:`ray_segment_distance` with the per-segment terms hoisted (same operations, same order).
+
+    Call under ``np.errstate(divide="ignore", invalid="ignore", over="ignore")``.
+    """
+    ex, ey = s[:, 2] - s[:, 0], s[:, 3] - s[:, 1]
+    wx, wy = s[:, 0] - ox, s[:, 1] - oy
+    cross = wx * ey - wy * ex
+    ex, ey, wx, wy, cross = ex[owner], ey[owner], wx[owner], wy[owner], cross[owner]
+    denom = dx * ey - dy * ex
+    t = cross / denom
+    u = (wx * dy - wy * dx) / denom
+    # denom == 0 needs no test: it makes u infinite or NaN, which fails 0 <= u <= 1
+    return np.where((t >= 0.0) & (u >= 0.0) & (u <= 1.0), t, np.inf)
+
+
+def _fan_circles(c, cx, cy, owner, dx, dy):
+    """:func:`ray_circle_distance` with the per-circle terms hoisted (cx, cy: centre minus origin)."""
+    wx, wy = -cx, -cy
+    power = wx * wx + wy * wy - c[:, 2] * c[:, 2]
+    wx, wy, power = wx[owner], wy[owner], power[owner]
+    b = dx * wx + dy * wy
+    disc = b * b - power
+    t = -b - np.sqrt(disc)
+    t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+    return np.where(power <= 0.0, 0.0, t)
