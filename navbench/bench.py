@@ -30,6 +30,7 @@ import time
 import numpy as np
 
 from navbench.algorithms.braitenberg import BraitenbergLidar
+from navbench.algorithms.vacuum import RandomVacuum
 from navbench.world import epuck
 
 CONTROL_STEP = epuck.CONTROL_STEP
@@ -44,7 +45,17 @@ class FullSensorBraitenberg(BraitenbergLidar):
         return {**super().sensor_settings(), "ir": True, "ground": True}
 
 
+class GroundSensingRandom(RandomVacuum):
+    """The ``random`` vacuum with the ground sensors on too, as scenario 3 specifies (it does not read them)."""
+
+    name = "random_ground"
+
+    def sensor_settings(self):
+        return {**super().sensor_settings(), "ground": True}
+
+
 FULL_SENSOR_ALGORITHM = f"{__name__}:FullSensorBraitenberg"
+VACUUM_ALGORITHM = f"{__name__}:GroundSensingRandom"
 
 
 def _median_time(fn, repeats):
@@ -69,7 +80,7 @@ def scenario_episodes(name, n_steps):
         return [Episode(FULL_SENSOR_ALGORITHM, room, seed=s, duration=duration, task="coverage")
                 for s in range(n)]
     if name == "vacuum_64":
-        return [Episode("random", random_world(s, size=(5.0, 5.0), clutter=0.1), seed=s, duration=duration,
+        return [Episode(VACUUM_ALGORITHM, random_world(s, size=(5.0, 5.0), clutter=0.1), seed=s, duration=duration,
                         task="coverage") for s in range(64)]
     raise ValueError(f"unknown scenario {name!r}")
 
@@ -133,14 +144,14 @@ def kernel_times(name, batch, repeats=5, inner=50):
     from navbench.metrics.coverage import CoverageGrid
     from navbench.world import raycast
     from navbench.world import sensors as sensors_mod
-    from navbench.world.noise import normal
 
     sim, controller, obs, poses = _recorded_states(name, batch)
     cfg = sim.config
+    idx = np.arange(batch)
     pose = sim.physics.poses.copy()
-    geometry, lines, line_world, floor = sim._subset(np.arange(batch))
+    geometry, lines, line_world, floor = sim._subset(idx)
     wheels, _ = controller.act(obs)
-    keys = sim.streams.keys("ir")
+    noise = sim._noise(idx)
     coverage = CoverageGrid(sim.worlds)
     pairs = [(poses[k, :, :2], poses[k + 1, :, :2]) for k in range(len(poses) - 1)]
 
@@ -149,30 +160,26 @@ def kernel_times(name, batch, repeats=5, inner=50):
 
     def ir(_):
         origins, angles = sensors_mod.ir_rays(pose)
-        dist = raycast.cast_rays_batch(geometry, pose[:, :2], origins, angles, epuck.IR_MAX_RANGE)
-        sensors_mod.ir_values(dist, cfg.ir_noise * normal(keys, 1, 8))
+        dist = raycast.cast_rays_batch(sim.geometry, pose[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx)
+        sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"])
 
     def ground(_):
         points = sensors_mod.body_to_world(pose, epuck.GROUND_POSITIONS)
         refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
-        sensors_mod.ground_values(refl, cfg.ground_noise * normal(keys, 1, 3))
+        sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"])
 
     def lidar(_):
         ranges = raycast.cast_fan(geometry, pose[:, :2], pose[:, 2], cfg.lidar_beams, cfg.lidar_fov,
                                   cfg.lidar_range)
-        sensors_mod.lidar_ranges(ranges, cfg.lidar_range, normal(keys, 1, cfg.lidar_beams), cfg.lidar_noise)
-
-    def rng(k):
-        for n in ((8, 3, cfg.lidar_beams, 2) if cfg.lidar else (8, 3, 2)):
-            normal(keys, k, n)
+        sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise["lidar"], cfg.lidar_noise)
 
     kernels = {
-        "physics": lambda k: sim.physics.step(wheels),
+        "physics": lambda k: sim.physics.step(wheels if k % 2 else -wheels),  # back and forth: no drift
         "ir": ir,
         "ground": ground,
         "coverage": lambda k: coverage.update(*pairs[k % len(pairs)]),
         "controller": lambda k: controller.act(obs),
-        "rng": rng,
+        "rng": lambda k: sim._normals.draw(k, idx),  # every sensor's noise of one step
     }
     if cfg.lidar:
         kernels["lidar"] = lidar

@@ -48,10 +48,8 @@ def weighted_sum(values, weights):
     would depend on the batch size; this keeps every robot bit-identical
     whatever its batch-mates.
     """
-    total = values[:, 0] * weights[0]
-    for k in range(1, len(weights)):
-        total = total + values[:, k] * weights[k]
-    return total
+    # np.add.accumulate runs strictly left to right: ((v0 w0 + v1 w1) + v2 w2) + ...
+    return np.add.accumulate(values * weights, axis=1)[:, -1]
 
 
 def gaussian_coefficients(n_beams, gain=6.0):

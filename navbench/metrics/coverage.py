@@ -128,7 +128,8 @@ class CoverageGrid:
         d = point_segment_distance(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
                                    b[:, 0, None, None], b[:, 1, None, None])
         hit = (d <= r) & (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-        flat = self.offsets[idx][:, None, None] + np.clip(iy, 0, ny - 1) * nx + np.clip(ix, 0, nx - 1)
+        flat = (self.offsets[idx][:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
+                + np.minimum(np.maximum(ix, 0), nx - 1))
         k, _, _ = np.nonzero(hit)
         cells = flat[hit]
         new = self.coverable[cells] & ~self.covered[cells]

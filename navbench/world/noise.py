@@ -34,7 +34,11 @@ def _mix(z):
 def uniform(keys, step, n):
     """(B, n) uniforms in (0, 1) for streams ``keys`` (B,) uint64 at ``step``."""
     keys = np.asarray(keys, dtype=np.uint64).reshape(-1, 1)
-    counter = np.uint64(step) * np.uint64(n) + np.arange(n, dtype=np.uint64)
+    return _uniform_bits(keys, np.uint64(step) * np.uint64(n) + np.arange(n, dtype=np.uint64))
+
+
+def _uniform_bits(keys, counter):
+    """Uniforms in (0, 1) of ``keys`` (B, 1) or (B, N) at counters (N,) uint64 (unsigned wrap-around)."""
     with np.errstate(over="ignore"):
         bits = _mix(keys + (counter + np.uint64(1)) * _GOLDEN)
     return ((bits >> np.uint64(11)).astype(np.float64) + 0.5) * _TWO_53
@@ -72,3 +76,30 @@ class Streams:
 
     def uniform(self, name, step, n):
         return uniform(self.keys(name), step, n)
+
+
+class NormalBlock:
+    """Standard normals of several streams in one pass: the same numbers as
+    ``normal(keys_s, step, n_s)`` for each stream s, for a fraction of the calls.
+
+    ``sizes``: {stream name: n}; ``keys``: {stream name: (B,) uint64}.
+    ``draw(step, idx)`` returns {name: (K, n)} for robots ``idx``.
+    """
+
+    def __init__(self, keys, sizes):
+        self.sizes = dict(sizes)
+        names = list(self.sizes)
+        n = [int(self.sizes[k]) for k in names]
+        local = [np.arange(m, dtype=np.uint64) for m in n]
+        # columns: every stream's first half (u1), then every stream's second half (u2)
+        self.width = np.concatenate([np.repeat(np.array(n, dtype=np.uint64) * np.uint64(2), n)] * 2)
+        self.offset = np.concatenate(local + [j + np.uint64(m) for j, m in zip(local, n)])
+        self.keys = np.concatenate([np.repeat(keys[k][:, None], self.sizes[k], axis=1) for k in names] * 2, axis=1)
+        bounds = np.cumsum([0] + [self.sizes[k] for k in names])
+        self.slices = {k: slice(int(bounds[i]), int(bounds[i + 1])) for i, k in enumerate(names)}
+        self.half = int(bounds[-1])
+
+    def draw(self, step, idx):
+        u = _uniform_bits(self.keys[idx], np.uint64(step) * self.width + self.offset)
+        z = np.sqrt(-2.0 * np.log(u[:, : self.half])) * np.cos(2.0 * np.pi * u[:, self.half :])
+        return {k: z[:, sl] for k, sl in self.slices.items()}

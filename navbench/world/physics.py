@@ -13,11 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 import shapely
-from pymunk._chipmunk import lib
+from pymunk._chipmunk import ffi, lib
 
 from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, wheel_to_body
 from navbench.world.geometry import _polygon_parts
-from navbench.world.raycast import BatchGeometry, point_segment_distance
 
 COLLISION_SLOP = 0.0002  #: m, allowed overlap before contacts push back
 MAX_DRIVE_FORCE = 1.0  #: N, traction limit of the drive joint (0.6 g on 0.16 kg)
@@ -25,6 +24,7 @@ MAX_DRIVE_TORQUE = 0.05  #: N m, limit of the yaw joint
 SOLVER_ITERATIONS = 20
 ROBOT_CATEGORY = 0b10
 CONTACT_MARGIN = 0.005  #: m, contacts are looked up only for robots this close to a solid
+SOLIDS_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)  #: queries skip the robot
 
 
 def convex_pieces(polygon):
@@ -131,11 +131,11 @@ class BatchPhysics:
         self.substeps = int(substeps)
         self.poses = np.array([s.pose() for s in self.spaces], dtype=float).reshape(-1, 3)
         self.contact = np.zeros(len(worlds), dtype=bool)
-        self.solids = BatchGeometry.from_arrays([(w.segments, w.circles) for w in worlds])
+        self._query_info = ffi.new("cpPointQueryInfo *")
 
     def step(self, wheels, active=None):
         """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""
-        wheels = np.clip(np.asarray(wheels, dtype=float), -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
+        wheels = np.minimum(np.maximum(np.asarray(wheels, dtype=float), -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
         v, w = wheel_to_body(wheels[:, 0], wheels[:, 1])
         idx = np.arange(len(self.spaces)) if active is None else np.flatnonzero(active)
         if len(idx) == 0:
@@ -149,15 +149,15 @@ class BatchPhysics:
         return wheels
 
     def _near_solid(self, idx, reach):
-        """(K,) bool: the robot of world ``idx[k]`` has a solid within ``reach`` (m) of its centre."""
-        centres = self.poses[idx, :2]
-        near = np.zeros(len(idx), dtype=bool)
-        (owner, seg), (c_owner, circ) = self.solids.candidates(centres, idx, reach)
-        s, c = self.solids.segments[seg], centres[owner]
-        near[owner[point_segment_distance(c[:, 0], c[:, 1], s[:, 0], s[:, 1], s[:, 2], s[:, 3]) <= reach]] = True
-        k, c = self.solids.circles[circ], centres[c_owner]
-        near[c_owner[np.hypot(c[:, 0] - k[:, 0], c[:, 1] - k[:, 1]) - k[:, 2] <= reach]] = True
-        return near
+        """(K,) bool: the robot of world ``idx[k]`` has a solid within ``reach`` (m) of its centre.
+
+        One Chipmunk nearest-point query per robot, its own disc filtered out.
+        """
+        query, info, null = lib.cpSpacePointQueryNearest, self._query_info, ffi.NULL
+        near = []
+        for b, x, y in zip(idx.tolist(), self.poses[idx, 0].tolist(), self.poses[idx, 1].tolist()):
+            near.append(query(self._c[b][0], (x, y), reach, SOLIDS_ONLY, info) != null)
+        return np.array(near, dtype=bool)
 
     def _control_velocities(self, v, w, angle):
         """The control body's velocity (K,), (K,) m/s and yaw rate (K,) rad/s: the chord of each arc."""

@@ -189,7 +189,7 @@ class Grid:
     def _cell(self, xy, worlds):
         """(ix, iy) cell indices (clipped to the grid) of points ``xy`` (K, 2) in ``worlds``."""
         i = np.floor((xy - self.origin[worlds]) / GRID_CELL).astype(np.int64)
-        return np.clip(i, 0, self.shape[worlds] - 1)
+        return np.minimum(np.maximum(i, 0), self.shape[worlds] - 1)
 
     def _lists(self, blo, bhi, world, n_cells):
         """CSR (start (cells + 1,), items) of the primitives listed in each cell."""

@@ -62,9 +62,10 @@ def body_to_world(poses, points):
     """Body-frame points (K, 2) at poses (B, 3) -> world points (B, K, 2), m."""
     c = np.cos(poses[:, 2])[:, None]
     s = np.sin(poses[:, 2])[:, None]
-    x = poses[:, 0:1] + c * points[:, 0] - s * points[:, 1]
-    y = poses[:, 1:2] + s * points[:, 0] + c * points[:, 1]
-    return np.stack([x, y], axis=-1)
+    out = np.empty((len(poses), len(points), 2))
+    out[..., 0] = poses[:, 0:1] + c * points[:, 0] - s * points[:, 1]
+    out[..., 1] = poses[:, 1:2] + s * points[:, 0] + c * points[:, 1]
+    return out
 
 
 def ir_rays(poses):
@@ -82,7 +83,7 @@ def ir_values(distances, noise=None):
     value = np.interp(distances, epuck.IR_TABLE_DISTANCE, epuck.IR_TABLE_VALUE)
     if noise is not None:
         sigma = np.interp(distances, epuck.IR_TABLE_DISTANCE, epuck.IR_TABLE_NOISE)
-        value = np.clip(value * (1.0 + sigma * noise), 0.0, epuck.IR_TABLE_VALUE[0])
+        value = np.minimum(np.maximum(value * (1.0 + sigma * noise), 0.0), epuck.IR_TABLE_VALUE[0])
     return value
 
 
@@ -99,7 +100,7 @@ def floor_reflectance(lines, line_world, floor, points, spot):
         return out
     p = points[line_world]  # (L, K, 2)
     d = raycast.point_segment_distance(p[..., 0], p[..., 1], *(lines[:, i, None] for i in range(4)))
-    cover = np.clip((lines[:, 4, None] + spot - d) / (2.0 * spot), 0.0, 1.0) if spot > 0 else (
+    cover = np.minimum(np.maximum((lines[:, 4, None] + spot - d) / (2.0 * spot), 0.0), 1.0) if spot > 0 else (
         d <= lines[:, 4, None]).astype(float)
     base = out[line_world]
     refl = base - cover * (base - lines[:, 5, None])
@@ -131,7 +132,7 @@ def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):
     if noise is None or sigma == 0.0:
         return ranges
     hit = ranges < max_range
-    return np.where(hit, np.clip(ranges + sigma * max_range * noise, 0.0, max_range), max_range)
+    return np.where(hit, np.minimum(np.maximum(ranges + sigma * max_range * noise, 0.0), max_range), max_range)
 
 
 class Odometry:
@@ -155,7 +156,9 @@ class Odometry:
         mid = old_poses[:, 2] + 0.5 * dtheta
         ds = (new_poses[:, 0] - old_poses[:, 0]) * np.cos(mid) + (new_poses[:, 1] - old_poses[:, 1]) * np.sin(mid)
         half = 0.5 * epuck.AXLE_LENGTH * dtheta
-        wheel = np.stack([ds - half, ds + half], axis=1) / epuck.WHEEL_RADIUS
+        wheel = np.empty((len(ds), 2))
+        wheel[:, 0], wheel[:, 1] = ds - half, ds + half
+        wheel /= epuck.WHEEL_RADIUS
         if slip is not None:
             wheel = wheel * (1.0 + slip)
         self.angles += wheel

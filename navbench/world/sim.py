@@ -28,7 +28,7 @@ import numpy as np
 
 from navbench.world import epuck, raycast
 from navbench.world import sensors as sensors_mod
-from navbench.world.noise import Streams, normal
+from navbench.world.noise import NormalBlock, Streams
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
@@ -71,6 +71,8 @@ class Simulation:
         self._subsets = {}
         widths = {"ir": 8, "ground": 3, "lidar": sensors.lidar_beams}
         self._last = {k: np.zeros((self.n_worlds, n)) for k, n in widths.items() if getattr(sensors, k)}
+        sizes = {k: widths[k] for k in self._last}
+        self._normals = NormalBlock({k: self.streams.keys(k) for k in sizes}, sizes) if sizes else None
 
     @property
     def n_worlds(self):
@@ -81,11 +83,11 @@ class Simulation:
         """Simulated time since reset, s."""
         return self.step_count * self.dt
 
-    def _noise(self, name, n, idx):
-        """Standard normals (K, n) of stream ``name`` at this step for robots ``idx``; None with noise off."""
-        if not self.config.noise:
-            return None
-        return normal(self.streams.keys(name)[idx], self.step_count, n)
+    def _noise(self, idx):
+        """Standard normals {sensor: (K, n)} of this step for robots ``idx``; {} with noise off."""
+        if not self.config.noise or self._normals is None:
+            return {}
+        return self._normals.draw(self.step_count, idx)
 
     def _subset(self, idx):
         """Geometry and floor lines of the worlds ``idx`` (cached: the active set changes rarely)."""
@@ -117,23 +119,21 @@ class Simulation:
         geometry, lines, line_world, floor = self._subset(idx)
         poses = self.physics.poses[idx]
         obs = self._last
+        noise = self._noise(idx)
         obs.update(pose=self.physics.poses.copy(), odometry=self.odometry.pose.copy(),
                    encoders=self.odometry.readings.copy(), contact=self.physics.contact.copy(), time=self.time)
         if cfg.ir:
             origins, angles = sensors_mod.ir_rays(poses)
             dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx)
-            noise = self._noise("ir", 8, idx)
-            obs["ir"][idx] = sensors_mod.ir_values(dist, None if noise is None else cfg.ir_noise * noise)
+            obs["ir"][idx] = sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"] if noise else None)
         if cfg.ground:
             points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
             refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
-            noise = self._noise("ground", 3, idx)
-            obs["ground"][idx] = sensors_mod.ground_values(refl, None if noise is None else cfg.ground_noise * noise)
+            obs["ground"][idx] = sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"] if noise else None)
         if cfg.lidar:
             ranges = raycast.cast_fan(geometry, poses[:, :2], poses[:, 2], cfg.lidar_beams,
                                       cfg.lidar_fov, cfg.lidar_range)
-            noise = self._noise("lidar", cfg.lidar_beams, idx)
-            obs["lidar"][idx] = sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise, cfg.lidar_noise)
+            obs["lidar"][idx] = sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"), cfg.lidar_noise)
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
 
     def step(self, wheels, active=None):
