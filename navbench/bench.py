@@ -283,3 +283,27 @@ def machine():
     return {"cpu": cpu, "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
             "python": platform.python_version(), "numpy": np.__version__, "pymunk": pymunk.version,
             "shapely": shapely.__version__, "time": time.strftime("%Y-%m-%d %H:%M")}
+
+
+def format_table(out):
+    """The benchmark results as text: ratios first, then the figures they come from."""
+    m = out["machine"]
+    lines = [f"navbench bench on {m['cpu']} ({m['cores']} cores), Python {m['python']}, numpy {m['numpy']}, "
+             f"pymunk {m['pymunk']}, {m['time']}", "", "ratios (measured in this run):"]
+    lines += [f"  {name:<45} {value:8.2f}" for name, value in out["ratios"].items()]
+    lines += ["", "scenarios:"]
+    for name, r in out["scenarios"].items():
+        lines.append(f"  {name:<12} batch {r['batch']:>3}  {r['step_ms']:8.3f} ms/step  {r['steps_per_s']:>9,.0f} steps/s  "
+                     f"{r['robot_steps_per_s']:>9,.0f} robot-steps/s")
+    lines += ["", "kernels alone (us per call):"]
+    names = sorted({k for t in out["kernels"].values() for k in t})
+    lines.append("  " + " " * 10 + "".join(f"{k:>11}" for k in names) + f"{'sum':>11}")
+    for label, t in out["kernels"].items():
+        lines.append(f"  {label:<10}" + "".join(f"{t[k] * 1e6:>11.0f}" if k in t else f"{'-':>11}" for k in names)
+                     + f"{sum(t.values()) * 1e6:>11.0f}")
+    if "sweep" in out:
+        s = out["sweep"]
+        lines += ["", f"sweep {s['config']}{' --quick' if s['quick'] else ''}: {s['runs']} runs, {s['workers']} workers, "
+                  f"{s['wall_s']:.1f} s wall, real-time factor {s['real_time_factor']:,.0f}, "
+                  f"{s['robot_s_per_s_per_worker']:,.0f} robot-s/s per worker, peak {s['peak_mb_per_worker']:.0f} MB per worker"]
+    return "\n".join(lines)

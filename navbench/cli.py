@@ -278,21 +278,61 @@ def build_parser():
     rep = sub.add_parser("report", help="rebuild tables and plots of a finished sweep folder")
     rep.add_argument("folder", metavar="DIR")
     rep.set_defaults(func=cmd_report)
+
+    bench = sub.add_parser("bench", help="measure the engine's speed: whole steps, each kernel alone, a sweep")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument("--steps", type=int, default=300, metavar="N",
+                       help="control steps per timed run of the 64-world scenarios (x5 for one world; default 300)")
+    bench.add_argument("--repeats", type=int, default=3, metavar="N", help="timed repeats, median kept (default 3)")
+    bench.add_argument("--sweep", default="configs/vacuum.yaml", metavar="CONFIG",
+                       help="the sweep of scenario 4 (default configs/vacuum.yaml)")
+    bench.add_argument("--full-sweep", action="store_true", help="run the whole sweep, not its --quick version")
+    bench.add_argument("--no-sweep", action="store_true", help="skip scenario 4")
+    bench.set_defaults(func=cmd_bench)
     return parser
 
 
-def main(argv=None):
-    from navbench.algorithms import ParamError, UnknownAlgorithm
-    from navbench.episode import EpisodeError
-    from navbench.sweep import SweepError
-    from navbench.sweep.config import ConfigError
-    from navbench.sweep.replay import ReplayError
-    from navbench.world import WorldError
+def cmd_bench(args):
+    import json
 
+    from navbench import bench
+
+    if args.steps < 1 or args.repeats < 1:
+        raise UsageError("--steps and --repeats must be at least 1")
+    if not args.no_sweep and not Path(args.sweep).is_file():
+        raise UsageError(f"--sweep: no such config file {args.sweep} (run from the repository, or pass --no-sweep)")
+    log = (lambda *a: None) if args.json else (lambda msg: print(msg, file=sys.stderr))
+    out = bench.run_all(steps=args.steps, repeats=args.repeats, sweep_config=args.sweep,
+                        quick_sweep=not args.full_sweep, sweep=not args.no_sweep, log=log)
+    print(json.dumps(out, indent=1) if args.json else bench.format_table(out))
+    return 0
+
+
+#: Errors that mean bad input (exit code 2), as (module, class): looked up only once raised, so
+#: ``navbench --help`` imports none of the engine.
+INPUT_ERRORS = (("navbench.world.geometry", "WorldError"), ("navbench.algorithms.base", "ParamError"),
+                ("navbench.algorithms.registry", "UnknownAlgorithm"), ("navbench.episode", "EpisodeError"),
+                ("navbench.sweep", "SweepError"), ("navbench.sweep.config", "ConfigError"),
+                ("navbench.sweep.replay", "ReplayError"))
+
+
+def _is_input_error(exc):
+    if isinstance(exc, UsageError):
+        return True
+    classes = [getattr(sys.modules[m], name, None) for m, name in INPUT_ERRORS if m in sys.modules]
+    return any(isinstance(exc, cls) for cls in classes if isinstance(cls, type))
+
+
+def main(argv=None):
     try:
         args = build_parser().parse_args(argv)
+        from navbench.perf import tune_allocator
+
+        tune_allocator()
         return args.func(args)
-    except (UsageError, WorldError, ParamError, UnknownAlgorithm, EpisodeError, ConfigError, SweepError, ReplayError) as exc:
+    except Exception as exc:
+        if not _is_input_error(exc):
+            raise
         print(f"navbench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -210,6 +210,9 @@ def _extend(obs, sim, starts, goals):
 
 
 def _subset(obs, members):
+    """The observation rows of ``members``; the observation itself when they are the whole batch."""
+    if len(members) == len(obs["pose"]):  # members are unique and sorted, so this is every robot in order
+        return obs
     return {k: (v[members] if isinstance(v, np.ndarray) and v.ndim >= 1 else v) for k, v in obs.items()}
 
 

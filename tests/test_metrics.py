@@ -135,3 +135,23 @@ def test_laps_count_either_way_round():
     world = scenario("line_track")
     backwards = _along(world.lines[0].path, 2000, laps=1.0)[::-1].copy()
     assert line_scores(world, backwards)["laps"] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_fast_swept_cell_test_agrees_with_its_hypot_twin():
+    """within_distance decides exactly as point_segment_distance(...) <= r, boundary cells included."""
+    from navbench.metrics.coverage import within_distance
+    from navbench.world.raycast import point_segment_distance
+
+    rng = np.random.default_rng(7)
+    a, b = rng.uniform(0, 0.1, size=(2, 500, 2))
+    b[:50] = a[:50]  # zero-length sweeps
+    px, py = rng.uniform(-0.05, 0.15, size=(2, 500, 40))
+    r = BODY_RADIUS
+    # points placed on the boundary: distance r from a, off the sweep direction
+    angle = rng.uniform(0, 2 * np.pi, size=(500, 10))
+    px[:, :10] = a[:, :1, None][:, 0] + r * np.cos(angle)
+    py[:, :10] = a[:, 1:, None][:, 0] + r * np.sin(angle)
+    args = (px, py, a[:, :1], a[:, 1:], b[:, :1], b[:, 1:])
+    expected = point_segment_distance(*args) <= r
+    assert np.array_equal(within_distance(*args, r), expected)
+    assert 0 < expected.mean() < 1

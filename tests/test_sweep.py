@@ -285,3 +285,28 @@ def test_an_output_folder_that_cannot_be_written_is_refused(reference, tmp_path,
     assert code == 2 and "cannot write" in err and len(err.strip().splitlines()) == 1
     code = main(["sweep", str(config), "--out", str(blocker), "--no-progress"])
     assert code == 2 and "not a folder" in capsys.readouterr().err
+
+
+def test_runs_are_packed_into_engine_batches_by_sensors(tmp_path):
+    """Algorithms that compute the same sensors share batches; sizes are even, capped, deterministic."""
+    from navbench.sweep.executors import make_batches
+    from navbench.sweep.runner import engine_key
+
+    config = load_config(write(tmp_path, """
+        name: packing
+        algorithms: [random, zigzag, spiral, braitenberg_lidar]
+        worlds: [{random: {size: [2.0, 2.0], clutter: 0.1}, world_seeds: 10}]
+        seeds: 3
+        duration: 5
+        task: coverage
+    """))
+    runs = expand(config)
+    batches = make_batches(runs, batch_size=64, workers=1)
+    assert sorted(r.run_id for b in batches for r in b) == sorted(r.run_id for r in runs)
+    assert all(len({engine_key(r) for r in b}) == 1 for b in batches)
+    ir_batches = [b for b in batches if b[0].algorithm.name != "braitenberg_lidar"]
+    assert len({r.algorithm.name for r in ir_batches[0]}) > 1  # vacuum algorithms mixed in one engine batch
+    assert max(len(b) for b in batches) <= 64 and max(len(b) for b in ir_batches) - min(len(b) for b in ir_batches) <= 1
+    assert len(batches) >= 2  # two per worker
+    assert len(make_batches(runs, batch_size=64, workers=2)) >= 4
+    assert [[r.run_id for r in b] for b in make_batches(runs[::-1], 64, 1)] == [[r.run_id for r in b] for b in batches]

@@ -15,7 +15,6 @@ import shapely
 from shapely.geometry import Point, Polygon, box
 
 from navbench.world.epuck import BODY_RADIUS
-from navbench.world.raycast import point_segment_distance
 
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 
@@ -73,6 +72,30 @@ def _coverable_mask(world, standoff, resolution, radius):
     return mask, x0, y0, resolution
 
 
+def within_distance(px, py, ax, ay, bx, by, r):
+    """``raycast.point_segment_distance(...) <= r`` elementwise, decided by squared distances.
+
+    Only points within a relative 1e-12 of the boundary, where the rounding of
+    ``dx**2 + dy**2`` could disagree with ``np.hypot``, are decided by
+    ``np.hypot``: the answer is exactly the simple twin's.
+    """
+    ex = bx - ax
+    ey = by - ay
+    length2 = ex * ex + ey * ey
+    positive = length2 > 0.0
+    u = ((px - ax) * ex + (py - ay) * ey) / np.where(positive, length2, 1.0)
+    u = np.minimum(np.maximum(np.where(positive, u, 0.0), 0.0), 1.0)
+    dx = px - (ax + u * ex)
+    dy = py - (ay + u * ey)
+    q = dx * dx + dy * dy
+    r2 = r * r
+    inside = q <= r2 * (1.0 - 1e-12)
+    edge = np.flatnonzero(~inside & (q <= r2 * (1.0 + 1e-12)))
+    if len(edge):
+        inside.flat[edge] = np.hypot(dx.flat[edge], dy.flat[edge]) <= r
+    return inside
+
+
 class CoverageGrid:
     """Swept-area grids of B worlds in one flat array (``standoff``: m, scalar or (B,)).
 
@@ -102,8 +125,7 @@ class CoverageGrid:
 
     @property
     def fraction(self):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(self.total > 0, self.count / np.maximum(self.total, 1), np.nan)
+        return np.where(self.total > 0, self.count / np.maximum(self.total, 1), np.nan)
 
     def update(self, p0, p1, active=None):
         """Mark the cells swept from p0 to p1 (m) for robots with ``active``."""
@@ -125,11 +147,12 @@ class CoverageGrid:
         nx = self.shapes[idx, 1][:, None, None]
         cx = org[:, 0, None, None] + ix * res
         cy = org[:, 1, None, None] + iy * res
-        d = point_segment_distance(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
-                                   b[:, 0, None, None], b[:, 1, None, None])
-        hit = (d <= r) & (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-        flat = (self.offsets[idx][:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
-                + np.minimum(np.maximum(ix, 0), nx - 1))
+        swept = within_distance(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
+                                b[:, 0, None, None], b[:, 1, None, None], r)
+        # bounds are tested on the (K, 1, W) and (K, W, 1) factors, before they broadcast to (K, W, W)
+        hit = swept & ((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))
+        row = self.offsets[idx][:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
+        flat = row + np.minimum(np.maximum(ix, 0), nx - 1)
         k, _, _ = np.nonzero(hit)
         cells = flat[hit]
         new = self.coverable[cells] & ~self.covered[cells]

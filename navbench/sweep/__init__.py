@@ -212,7 +212,7 @@ def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False
     fn = functools.partial(run_batch, trajectory_hz=config.trajectory_hz, coverage_every=config.coverage_every)
     bar = _progress(len(runs), counts["reused"], progress)
     try:
-        for records in pool.map(fn, make_batches(todo)):
+        for records in pool.map(fn, make_batches(todo, workers=pool.workers)):
             for rec in records:
                 store.save(rec)
                 counts["computed"] += 1

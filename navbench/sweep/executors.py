@@ -7,6 +7,7 @@ which batch-mates (worlds are rebuilt from their specs in the worker).
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -87,13 +88,23 @@ class ExecutorError(ValueError):
 EXECUTORS = {"local": LocalExecutor, "dask": DaskExecutor}
 
 
-def make_batches(runs, batch_size=16):
-    """Pack runs into engine batches: runs of one algorithm together, in run_id order."""
-    by_algorithm = {}
+def make_batches(runs, batch_size=64, workers=1):
+    """Pack runs into engine batches: runs that compute the same sensors share a batch, so they
+    step in one lockstep engine whatever their algorithms; similar durations go together, so a
+    batch stays full until its end. Batches hold at most ``batch_size`` runs, evened out, and
+    there are at least two per worker when there are enough runs (for load balance, and so that
+    a killed sweep keeps finished batches). Big batches are fast (64 worlds step 2x faster per
+    robot than 16); a killed sweep loses the batches in flight. Deterministic.
+    """
+    from navbench.sweep.runner import engine_key
+
+    groups = {}
     for run in runs:
-        by_algorithm.setdefault(run.algorithm.label, []).append(run)
+        groups.setdefault(engine_key(run), []).append(run)
+    limit = max(1, min(batch_size, math.ceil(len(runs) / (2 * max(1, workers)))))
     batches = []
-    for label in sorted(by_algorithm):
-        group = by_algorithm[label]
-        batches += [group[i : i + batch_size] for i in range(0, len(group), batch_size)]
+    for key in sorted(groups):
+        group = sorted(groups[key], key=lambda r: (-r.duration, r.algorithm.label, r.run_id))
+        size = math.ceil(len(group) / math.ceil(len(group) / limit))
+        batches += [group[i : i + size] for i in range(0, len(group), size)]
     return batches

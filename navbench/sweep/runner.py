@@ -76,8 +76,22 @@ def _decimate(curve, every):
     return curve[keep]
 
 
+def engine_key(run):
+    """What decides which runs can share one engine batch: the sensors computed (a string, sortable)."""
+    from navbench.algorithms import registry
+    from navbench.episode import _sensor_config
+
+    try:
+        return repr(_sensor_config(registry.get(run.algorithm.name)(run.algorithm.params), run.noise, run.sensors))
+    except Exception:  # a run that cannot be built fails in its worker; batch it on its own
+        return f"~unbuildable {run.run_id}"
+
+
 def run_batch(runs, trajectory_hz=1.0, coverage_every=10.0):
     """Run ``runs`` in one lockstep batch; returns RunRecords in the same order."""
+    from navbench.perf import tune_allocator
+
+    tune_allocator()  # in this worker process
     records = [None] * len(runs)
     started = time.perf_counter()
     worlds = {}

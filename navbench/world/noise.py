@@ -25,10 +25,17 @@ def stream_key(*parts):
     return np.uint64(int.from_bytes(digest, "little"))
 
 
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+
+
 def _mix(z):
-    z = (z ^ (z >> np.uint64(30))) * _M1
-    z = (z ^ (z >> np.uint64(27))) * _M2
-    return z ^ (z >> np.uint64(31))
+    """The SplitMix64 finaliser, in place on ``z`` (uint64; wrap-around multiplication)."""
+    t = np.empty_like(z)
+    for shift, mult in ((_S30, _M1), (_S27, _M2)):
+        np.bitwise_xor(z, np.right_shift(z, shift, out=t), out=z)
+        np.multiply(z, mult, out=z)
+    np.bitwise_xor(z, np.right_shift(z, _S31, out=t), out=z)
+    return z
 
 
 def uniform(keys, step, n):
@@ -41,7 +48,10 @@ def _uniform_bits(keys, counter):
     """Uniforms in (0, 1) of ``keys`` (B, 1) or (B, N) at counters (N,) uint64 (unsigned wrap-around)."""
     with np.errstate(over="ignore"):
         bits = _mix(keys + (counter + np.uint64(1)) * _GOLDEN)
-    return ((bits >> np.uint64(11)).astype(np.float64) + 0.5) * _TWO_53
+    u = np.right_shift(bits, _S11, out=bits).astype(np.float64)
+    u += 0.5
+    u *= _TWO_53
+    return u
 
 
 def normal(keys, step, n):
@@ -101,5 +111,12 @@ class NormalBlock:
 
     def draw(self, step, idx):
         u = _uniform_bits(self.keys[idx], np.uint64(step) * self.width + self.offset)
-        z = np.sqrt(-2.0 * np.log(u[:, : self.half])) * np.cos(2.0 * np.pi * u[:, self.half :])
+        r = np.log(u[:, : self.half])
+        r *= -2.0
+        np.sqrt(r, out=r)
+        c = u[:, self.half :]
+        c *= 2.0 * np.pi
+        np.cos(c, out=c)
+        r *= c
+        z = r
         return {k: z[:, sl] for k, sl in self.slices.items()}

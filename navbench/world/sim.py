@@ -120,8 +120,8 @@ class Simulation:
         poses = self.physics.poses[idx]
         obs = self._last
         noise = self._noise(idx)
-        obs.update(pose=self.physics.poses.copy(), odometry=self.odometry.pose.copy(),
-                   encoders=self.odometry.readings.copy(), contact=self.physics.contact.copy(), time=self.time)
+        obs.update(pose=self.physics.poses, odometry=self.odometry.pose, encoders=self.odometry.readings,
+                   contact=self.physics.contact, time=self.time)  # copied on return
         if cfg.ir:
             origins, angles = sensors_mod.ir_rays(poses)
             dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx)
