@@ -4,7 +4,8 @@ name: vacuum
 description: Coverage over time of the six vacuum methods (the study's table, with confidence intervals).
 algorithms: [random, zigzag, spiral, snake, spiral_rect, snake_lanes]
 worlds:
-  - scenario: empty_room            # 10 episode seeds below
+  - scenario: empty_room
+    seeds: 10                       # episode seeds of this fixed world (the random rooms use 2 each)
   - random: {size: [5.0, 5.0], clutter: 0.1}
     world_seeds: 20
     label: clutter 0.10

@@ -11,8 +11,11 @@ Scenarios (all sensors at the 32 ms control rate):
    with a 180-beam 360-degree lidar (1.5 m), the 8 IR and 3 ground sensors
    and the coverage grid, Braitenberg lidar control.
 2. ``lidar_64``: the same, 64 worlds in one batch.
-3. ``vacuum_64``: the vacuum set-up (IR, ground, coverage; no lidar) in 64
-   random 5 m x 5 m rooms of clutter 0.1, ``random`` control.
+3. ``vacuum_64``: the vacuum set-up, 64 worlds: the six coverage methods in the
+   three conditions of ``configs/vacuum.yaml`` (empty room, clutter 0.1 and 0.2).
+   They read the IR sensors only, so the engine computes IR and the coverage
+   grid (sensors nobody reads are not computed; the ground kernel is timed in
+   scenarios 1 and 2).
 4. ``sweep``: a sweep config run end to end (``configs/vacuum.yaml``,
    ``--quick`` by default): wall time, real-time factor, peak memory per worker.
 5. kernels: physics, lidar, IR, ground, coverage, controller and RNG alone, at
@@ -30,7 +33,6 @@ import time
 import numpy as np
 
 from navbench.algorithms.braitenberg import BraitenbergLidar
-from navbench.algorithms.vacuum import RandomVacuum
 from navbench.world import epuck
 
 CONTROL_STEP = epuck.CONTROL_STEP
@@ -45,17 +47,8 @@ class FullSensorBraitenberg(BraitenbergLidar):
         return {**super().sensor_settings(), "ir": True, "ground": True}
 
 
-class GroundSensingRandom(RandomVacuum):
-    """The ``random`` vacuum with the ground sensors on too, as scenario 3 specifies (it does not read them)."""
-
-    name = "random_ground"
-
-    def sensor_settings(self):
-        return {**super().sensor_settings(), "ground": True}
-
-
 FULL_SENSOR_ALGORITHM = f"{__name__}:FullSensorBraitenberg"
-VACUUM_ALGORITHM = f"{__name__}:GroundSensingRandom"
+VACUUM_METHODS = ("random", "zigzag", "spiral", "snake", "spiral_rect", "snake_lanes")
 
 
 def _median_time(fn, repeats):
@@ -79,9 +72,11 @@ def scenario_episodes(name, n_steps):
         room = scenario("bench_room")
         return [Episode(FULL_SENSOR_ALGORITHM, room, seed=s, duration=duration, task="coverage")
                 for s in range(n)]
-    if name == "vacuum_64":
-        return [Episode(VACUUM_ALGORITHM, random_world(s, size=(5.0, 5.0), clutter=0.1), seed=s, duration=duration,
-                        task="coverage") for s in range(64)]
+    if name == "vacuum_64":  # the vacuum sweep's own mix: its six methods in its three conditions
+        rooms = [lambda s: scenario("empty_room"), lambda s: random_world(s, size=(5.0, 5.0), clutter=0.1),
+                 lambda s: random_world(s, size=(5.0, 5.0), clutter=0.2)]
+        return [Episode(VACUUM_METHODS[s % 6], rooms[s % 3](s // 3), seed=s, duration=duration, task="coverage")
+                for s in range(64)]
     raise ValueError(f"unknown scenario {name!r}")
 
 
@@ -109,27 +104,47 @@ def scenario_result(name, n_steps, repeats=3):
 # ---------------------------------------------------------------- kernels
 
 
+class _Controllers:
+    """The controllers of a batch, one per algorithm, acting on their members' rows (as the episode loop does)."""
+
+    def __init__(self, episodes, obs):
+        from navbench.algorithms import registry
+        from navbench.episode import _subset
+        from navbench.world.noise import Streams
+
+        self._subset = _subset
+        self.groups = []
+        for name in dict.fromkeys(ep.algorithm for ep in episodes):
+            members = np.array([i for i, ep in enumerate(episodes) if ep.algorithm == name])
+            controller = registry.get(name)({})
+            controller.reset(_subset(obs, members), Streams((episodes[i].world.hash, None, episodes[i].seed)
+                                                            for i in members))
+            self.groups.append((controller, members))
+
+    def act(self, obs):
+        wheels = np.zeros((len(obs["pose"]), 2))
+        for controller, members in self.groups:
+            wheels[members] = controller.act(self._subset(obs, members))[0]
+        return wheels
+
+
 def _recorded_states(name, batch, n_steps=60):
-    """A short run of scenario ``name`` cut to ``batch`` worlds: the simulation, controller and poses."""
+    """A short run of scenario ``name`` cut to ``batch`` worlds: the simulation, controllers and poses."""
     from navbench.algorithms import registry
     from navbench.episode import _sensor_config
-    from navbench.world.noise import Streams
     from navbench.world.sim import Simulation
 
     episodes = scenario_episodes(name, n_steps)[:batch]
-    worlds = [ep.world for ep in episodes]
-    controller = registry.get(episodes[0].algorithm)({})
-    config = _sensor_config(controller, True)
-    sim = Simulation(worlds, seeds=[ep.seed for ep in episodes], sensors=config)
+    config = _sensor_config(registry.get(episodes[0].algorithm)({}), True)
+    sim = Simulation([ep.world for ep in episodes], seeds=[ep.seed for ep in episodes], sensors=config)
     obs = _observation(sim)
-    controller.reset(obs, Streams((w.hash, None, ep.seed) for w, ep in zip(worlds, episodes)))
+    controllers = _Controllers(episodes, obs)
     poses = [sim.physics.poses.copy()]
     for _ in range(n_steps):
-        wheels, _ = controller.act(obs)
-        sim.step(wheels)
+        sim.step(controllers.act(obs))
         obs = _observation(sim)
         poses.append(sim.physics.poses.copy())
-    return sim, controller, obs, np.array(poses)
+    return sim, controllers, obs, np.array(poses)
 
 
 def _observation(sim):
@@ -150,7 +165,7 @@ def kernel_times(name, batch, repeats=5, inner=50):
     idx = np.arange(batch)
     pose = sim.physics.poses.copy()
     geometry, lines, line_world, floor = sim._subset(idx)
-    wheels, _ = controller.act(obs)
+    wheels = controller.act(obs)
     noise = sim._noise(idx)
     coverage = CoverageGrid(sim.worlds)
     pairs = [(poses[k, :, :2], poses[k + 1, :, :2]) for k in range(len(poses) - 1)]
@@ -176,7 +191,7 @@ def kernel_times(name, batch, repeats=5, inner=50):
     kernels = {
         "physics": lambda k: sim.physics.step(wheels if k % 2 else -wheels),  # back and forth: no drift
         "ir": ir,
-        "ground": ground,
+        **({"ground": ground} if cfg.ground else {}),
         "coverage": lambda k: coverage.update(*pairs[k % len(pairs)]),
         "controller": lambda k: controller.act(obs),
         "rng": lambda k: sim._normals.draw(k, idx),  # every sensor's noise of one step

@@ -217,30 +217,51 @@ def _subset(obs, members):
 
 
 class _Recorder:
-    """Decimated trajectories and coverage curves at each episode's rate."""
+    """Decimated trajectories and coverage curves at each episode's rate.
+
+    Each sampling step stores one snapshot of the robots it samples (a few
+    array copies, whatever the batch size); :meth:`rows` assembles a robot's
+    time series at the end.
+    """
 
     def __init__(self, episodes, dt):
         self.dt = dt
         self.hz = np.array([ep.trajectory_hz for ep in episodes], dtype=float)
-        self.rows = [[] for _ in episodes]
-        self.cov = [[] for _ in episodes]
         self.last_bin = np.full(len(episodes), -1)
+        self.last_k = np.full(len(episodes), -1)
+        self.snapshots = []  # (k, robot indices (M,), rows (M, 5): t, x, y, theta, coverage)
+        self._series = None
 
     def sample(self, k, poses, frac, active):
         bins = np.floor(k * self.dt * self.hz + 1e-9).astype(np.int64)
-        for b in np.flatnonzero(active & (bins > self.last_bin)):
-            self._append(b, k, poses[b], frac[b])
-            self.last_bin[b] = bins[b]
+        due = active & (bins > self.last_bin)
+        self._store(k, np.flatnonzero(due), poses, frac)
+        self.last_bin = np.where(due, bins, self.last_bin)
 
     def finish(self, done, k, poses, frac):
-        for b in np.flatnonzero(done):
-            if not self.rows[b] or self.rows[b][-1][0] != k * self.dt:
-                self._append(b, k, poses[b], frac[b])
+        self._store(k, np.flatnonzero(done & (self.last_k != k)), poses, frac)
 
-    def _append(self, b, k, pose, frac):
-        t = k * self.dt
-        self.rows[b].append((t, pose[0], pose[1], pose[2]))
-        self.cov[b].append((t, frac))
+    def _store(self, k, idx, poses, frac):
+        if len(idx) == 0:
+            return
+        rows = np.empty((len(idx), 5))
+        rows[:, 0] = k * self.dt
+        rows[:, 1:4] = poses[idx]
+        rows[:, 4] = frac[idx]
+        self.snapshots.append((idx, rows))
+        self.last_k[idx] = k
+
+    def rows(self, b):
+        """(trajectory (T, 4) rows t, x, y, theta; coverage curve (T, 2) rows t, coverage) of robot ``b``."""
+        if self._series is None:
+            robots = np.concatenate([i for i, _ in self.snapshots] or [np.zeros(0, np.int64)])
+            rows = np.concatenate([r for _, r in self.snapshots] or [np.zeros((0, 5))])
+            order = np.argsort(robots, kind="stable")  # stable: each robot's rows stay in time order
+            bounds = np.searchsorted(robots[order], np.arange(len(self.hz) + 1))
+            self._series = (rows[order], bounds)
+        rows, bounds = self._series
+        mine = rows[bounds[b] : bounds[b + 1]]
+        return mine[:, :4].copy(), mine[:, [0, 4]].copy()
 
 
 def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, wall, shortest):
@@ -270,7 +291,7 @@ def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, 
     }
     for thr, t in zip(THRESHOLDS, t_cov):
         metrics[f"t_cov_{int(round(thr * 100))}"] = float(t)
-    trajectory = np.array(recorder.rows[b], dtype=float).reshape(-1, 4)
+    trajectory, coverage_curve = recorder.rows(b)
     metrics.update(line_scores(ep.world, trajectory))
     metrics["wall_score"] = wall_score(ep.world, trajectory) if task == "wall" else math.nan
     return Result(
@@ -278,5 +299,5 @@ def _result(item, b, sim_time, pose, motion, coverage, t_cov, failed, recorder, 
         metrics=metrics,
         trajectory=trajectory,
         contacts=np.array(motion.onsets[b], dtype=float),
-        coverage_curve=np.array(recorder.cov[b], dtype=float).reshape(-1, 2),
+        coverage_curve=coverage_curve,
     )

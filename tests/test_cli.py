@@ -131,3 +131,14 @@ def test_algorithms_lists_every_controller_with_parameters(capsys):
     for name in ("bug2", "wall_follow", "line_modular", "snake_lanes", "braitenberg_lidar"):
         assert f"{name}:" in out
     assert "max_speed = 3.14 (rad/s; ours)" in out
+
+
+def test_start_up_stays_light():
+    """`import navbench` pulls in no matplotlib, and `navbench --help` imports none of the engine."""
+    code = ("import sys, navbench; assert 'matplotlib' not in sys.modules\n"
+            "from navbench.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "heavy = [m for m in ('matplotlib', 'pandas', 'scipy', 'shapely', 'pymunk') if m in sys.modules]\n"
+            "assert not heavy, heavy\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr

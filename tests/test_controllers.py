@@ -133,3 +133,16 @@ def test_declared_ranges_and_choices_are_enforced():
         get("braitenberg_lidar").Params.from_dict({"beams": 11})
     assert get("braitenberg_lidar").Params.from_dict({"beams": 12}).beams == 12
     assert get("random").Params.from_dict({"turn_probability": 1.0}).turn_probability == 1.0
+
+
+def test_fixed_order_weighted_sum_matches_its_loop_twin():
+    """np.add.accumulate sums strictly left to right, exactly as the explicit loop does."""
+    from navbench.algorithms.braitenberg import weighted_sum
+
+    rng = np.random.default_rng(3)
+    values, weights = rng.normal(size=(37, 45)), rng.normal(size=45)
+    total = values[:, 0] * weights[0]
+    for k in range(1, 45):
+        total = total + values[:, k] * weights[k]
+    assert np.array_equal(weighted_sum(values, weights), total)
+    assert np.array_equal(weighted_sum(values[5:6], weights), total[5:6])  # alone as in a batch

@@ -168,3 +168,16 @@ def test_finished_worlds_keep_their_readings_and_others_are_unaffected():
     frozen = Simulation(worlds, seeds=[1, 2, 3], sensors=cfg).observe()
     np.testing.assert_array_equal(b["pose"][1], frozen["pose"][1])
     assert "lidar" not in Simulation(worlds, sensors=SensorConfig()).observe()
+
+
+def test_one_noise_pass_gives_each_streams_own_numbers():
+    """NormalBlock draws exactly what normal(keys, step, n) gives per stream (its simple twin)."""
+    keys = {name: np.array([noise.stream_key("w", s, 0, name) for s in range(5)])
+            for name in ("ir", "ground", "lidar")}
+    sizes = {"ir": 8, "ground": 3, "lidar": 36}
+    block = noise.NormalBlock(keys, sizes)
+    idx = np.array([0, 2, 3])
+    for step in (0, 1, 17, 2**40):
+        got = block.draw(step, idx)
+        for name, n in sizes.items():
+            assert np.array_equal(got[name], noise.normal(keys[name][idx], step, n))

@@ -310,3 +310,22 @@ def test_runs_are_packed_into_engine_batches_by_sensors(tmp_path):
     assert len(batches) >= 2  # two per worker
     assert len(make_batches(runs, batch_size=64, workers=2)) >= 4
     assert [[r.run_id for r in b] for b in make_batches(runs[::-1], 64, 1)] == [[r.run_id for r in b] for b in batches]
+
+
+def test_a_world_condition_may_have_its_own_episode_seeds(tmp_path):
+    config = load_config(write(tmp_path, """
+        name: seeds
+        algorithms: [random]
+        worlds:
+          - {scenario: empty_room, seeds: 5}
+          - {random: {size: [2.0, 2.0]}, world_seeds: 3}
+        seeds: 2
+        duration: 5
+    """))
+    runs = expand(config)
+    by_world = {}
+    for r in runs:
+        by_world.setdefault(r.world.label, set()).add((r.world_seed, r.seed))
+    assert by_world["empty_room"] == {(None, s) for s in range(5)}
+    assert len(by_world["random 2x2 clutter 0.15"]) == 3 * 2
+    assert len(expand(config, quick=True)) == 1 + 2  # quick: one seed each, two random worlds (the default)

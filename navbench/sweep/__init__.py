@@ -26,7 +26,7 @@ from navbench.sweep.storage import RunStore, write_tables
 
 #: Simulated robot-seconds per wall-clock second per core, measured on the 2-core development machine
 #: (IR sensors, 16 worlds in a batch); a lidar costs about three times more.
-ROBOT_SECONDS_PER_CORE = {"ir": 200.0, "lidar": 70.0}
+ROBOT_SECONDS_PER_CORE = {"ir": 900.0, "lidar": 500.0}  #: measured in 64-world batches (`navbench bench`)
 BYTES_PER_RUN_SECOND = 40.0  #: trajectory at 1 Hz plus coverage rows, compressed
 MAX_HOURS = 24.0
 

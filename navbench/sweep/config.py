@@ -8,6 +8,8 @@ everything that defines the run and nothing about how it is executed.
 
 from __future__ import annotations
 
+import dataclasses
+
 import hashlib
 import json
 import math
@@ -27,8 +29,8 @@ TOP_KEYS = ("name", "description", "mode", "algorithms", "worlds", "seeds", "dur
             "goal_tolerance", "noise", "sensors", "standoff", "outputs", "quick")
 SENSOR_KEYS = ("ir_noise", "ground_noise", "lidar_noise", "encoder_resolution", "odometry_noise", "ground_spot")
 WORLD_KINDS = ("scenario", "random", "file")
-WORLD_KEYS = {"scenario": ("scenario", "label"), "file": ("file", "label"),
-              "random": ("random", "world_seeds", "label")}
+WORLD_KEYS = {"scenario": ("scenario", "label", "seeds"), "file": ("file", "label", "seeds"),
+              "random": ("random", "world_seeds", "label", "seeds")}
 RANDOM_KEYS = ("size", "clutter", "min_gap", "obstacle_size", "shapes")
 OUTPUT_KEYS = ("coverage_every", "trajectory_hz")
 QUICK_KEYS = ("worlds", "seeds", "duration")
@@ -99,6 +101,7 @@ class WorldSpec:
     path: str | None = None
     content: str | None = None
     world_seeds: tuple = (None,)
+    seeds: tuple | None = None  #: this condition's episode seeds; None: the config's ``seeds``
 
     @property
     def identity(self):
@@ -281,8 +284,8 @@ def parse_config(doc, source="<config>", base=Path("."), default_name="sweep"):
     resolved = {
         "name": name,
         "algorithms": [{"name": a.name, "params": a.params, "label": a.label} for a in algorithms],
-        "worlds": [{"kind": w.kind, "label": w.label, **w.identity,
-                    "world_seeds": list(w.world_seeds)} for w in worlds],
+        "worlds": [{"kind": w.kind, "label": w.label, **w.identity, "world_seeds": list(w.world_seeds),
+                    **({"seeds": list(w.seeds)} if w.seeds is not None else {})} for w in worlds],
         "seeds": list(seeds), "duration": duration, "dt": dt, "task": task,
         "goal_tolerance": goal_tolerance, "noise": noise, "sensors": sensors, "standoff": standoff,
         "outputs": {"coverage_every": coverage_every, "trajectory_hz": trajectory_hz},
@@ -333,6 +336,8 @@ def _worlds(value, where, base):
         kind = kinds[0]
         _check_keys(item, WORLD_KEYS[kind], here)
         spec = {"scenario": _scenario_world, "random": _random_world, "file": _file_world}[kind](item, here, base)
+        if "seeds" in item:
+            spec = dataclasses.replace(spec, seeds=_seed_list(item["seeds"], f"{here}.seeds"))
         if spec.label in labels:
             _fail(f"{here}.label", f"world labels must be distinct; {spec.label!r} is repeated")
         labels.add(spec.label)
@@ -406,10 +411,11 @@ def _file_world(item, where, base):
 
 def expand(config, quick=False):
     """The runs of a config (quick: a reduced version, same code paths), sorted by run_id."""
-    seeds = config.seeds[: config.quick["seeds"]] if quick else config.seeds
     duration = min(config.duration, config.quick["duration"]) if quick else config.duration
     runs = []
     for world in config.worlds:
+        seeds = config.seeds if world.seeds is None else world.seeds
+        seeds = seeds[: config.quick["seeds"]] if quick else seeds
         world_seeds = world.world_seeds[: config.quick["worlds"]] if quick else world.world_seeds
         for world_seed in world_seeds:
             for algorithm in config.algorithms:

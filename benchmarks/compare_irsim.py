@@ -1,0 +1,77 @@
+"""navbench against ir-sim 2.12, side by side, in one run (scenarios 1 and 2 of the speed issue).
+
+Install the peer with ``pip install -e '.[bench]'``, then run from the repository::
+
+    python benchmarks/compare_irsim.py [--json] [--steps N] [--repeats N]
+
+Both simulators step the same world (``bench_room``: the ir-sim benchmark's 5 m x 5 m room with
+30 obstacles) at the same 32 ms control step with the same 180-beam, 360-degree, 1.5 m lidar.
+navbench also computes the 8 IR and 3 ground sensors and the coverage grid, and runs Braitenberg
+control; ir-sim drives its robots on fixed small circles. Ratios compare figures of this run only.
+
+* scenario 1: navbench with one robot against ir-sim with one robot (steps/s);
+* scenario 2: navbench with 64 worlds in one batch against ir-sim's best robot-steps/s over
+  1, 5 and 10 robots (it steps robots one by one, so more robots do not help it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import irsim_peer  # noqa: E402  (next to this file)
+
+from navbench import bench  # noqa: E402
+from navbench.perf import tune_allocator  # noqa: E402
+from navbench.world.scenarios import scenario  # noqa: E402
+
+IRSIM_ROBOTS = (1, 5, 10)
+
+
+def compare(steps=300, repeats=3, log=print):
+    """Measure both simulators; returns a JSON-able dict with the two ratios."""
+    tune_allocator()
+    world = scenario("bench_room")
+    irsim = {}
+    for n in IRSIM_ROBOTS:
+        irsim[n] = irsim_peer.measure(world, n_robots=n, steps=max(20, steps // n), repeats=repeats)
+        log(f"ir-sim {n:>2} robots: {irsim[n]['steps_per_s']:8.1f} steps/s, "
+            f"{irsim[n]['robot_steps_per_s']:8.1f} robot-steps/s")
+    ours = {}
+    for name, n in (("lidar_1", 5 * steps), ("lidar_64", steps)):
+        ours[name] = bench.scenario_result(name, n, repeats)
+        log(f"navbench {name}: {ours[name]['steps_per_s']:9.1f} steps/s, "
+            f"{ours[name]['robot_steps_per_s']:9.1f} robot-steps/s")
+    best = max(r["robot_steps_per_s"] for r in irsim.values())
+    return {
+        "machine": bench.machine(),
+        "irsim": {str(n): r for n, r in irsim.items()},
+        "navbench": ours,
+        "ratios": {
+            "scenario_1_steps_per_s_over_irsim_1_robot": ours["lidar_1"]["steps_per_s"] / irsim[1]["steps_per_s"],
+            "scenario_2_robot_steps_per_s_over_irsim_best": ours["lidar_64"]["robot_steps_per_s"] / best,
+        },
+    }
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--steps", type=int, default=300, help="control steps per timed run (default 300)")
+    parser.add_argument("--repeats", type=int, default=3, help="timed repeats, median kept (default 3)")
+    args = parser.parse_args(argv)
+    out = compare(args.steps, args.repeats, log=(lambda *a: None) if args.json else print)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        for name, value in out["ratios"].items():
+            print(f"{name:<50} {value:6.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,24 @@
+"""navbench bench runs end to end and reports what it measured (no timing thresholds: speed is
+measured by `navbench bench` and benchmarks/, never asserted in unit tests)."""
+
+import json
+
+from navbench.cli import main
+
+
+def test_bench_reports_scenarios_kernels_and_ratios(capsys):
+    assert main(["bench", "--json", "--steps", "4", "--repeats", "1", "--no-sweep"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["scenarios"]) == {"lidar_1", "lidar_64", "vacuum_64"}
+    assert out["scenarios"]["lidar_64"]["batch"] == 64
+    assert {"physics", "ir", "ground", "coverage", "controller", "rng", "lidar"} <= set(out["kernels"]["lidar@64"])
+    assert "lidar" not in out["kernels"]["vacuum@64"]
+    assert all(v > 0 for v in out["ratios"].values())
+    assert "lidar_64_step_over_kernel_sum" in out["ratios"]
+
+
+def test_bench_bad_input_is_one_line_exit_2(capsys, tmp_path):
+    assert main(["bench", "--steps", "0"]) == 2
+    assert main(["bench", "--sweep", str(tmp_path / "none.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("navbench: error:") for line in err)
