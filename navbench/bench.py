@@ -24,7 +24,6 @@ Scenarios (all sensors at the 32 ms control rate):
 
 from __future__ import annotations
 
-import math
 import os
 import resource
 import statistics
@@ -224,12 +223,11 @@ def sweep_result(config_path, quick=True, workers=None):
 
     _, runs, cost, _ = check(config_path, quick=quick)
     n_workers = int(workers or default_workers())
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, _PeakMemory() as memory:
         t0 = time.perf_counter()
         counts, _ = run_sweep(config_path, out=os.path.join(tmp, "sweep"), workers=n_workers, quick=quick,
                               progress=False, log=lambda *a: None)
         wall = time.perf_counter() - t0
-    usage = resource.RUSAGE_CHILDREN if n_workers > 1 else resource.RUSAGE_SELF
     return {
         "config": os.fspath(config_path),
         "quick": quick,
@@ -241,8 +239,42 @@ def sweep_result(config_path, quick=True, workers=None):
         "real_time_factor": cost.robot_seconds / wall,
         "robot_s_per_s_per_worker": cost.robot_seconds / wall / n_workers,
         "robot_steps_per_s_per_worker": cost.robot_seconds / CONTROL_STEP / wall / n_workers,
-        "peak_mb_per_worker": resource.getrusage(usage).ru_maxrss / 1024,  # Linux: kB
+        "peak_mb_per_worker": memory.workers_mb if n_workers > 1 else memory.self_mb,
+        "peak_mb_main_process": memory.self_mb,
     }
+
+
+class _PeakMemory:
+    """Peak resident memory (MB) of this process and, polled every 0.5 s, of its child processes (Linux)."""
+
+    def __enter__(self):
+        import threading
+
+        self.workers_mb = 0.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        self.self_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
+        return False
+
+    def _poll(self):
+        me = str(os.getpid())
+        while not self._stop.wait(0.5):
+            for pid in (p for p in os.listdir("/proc") if p.isdigit()) if os.path.isdir("/proc") else ():
+                try:
+                    with open(f"/proc/{pid}/stat") as f:
+                        if f.read().rsplit(")", 1)[1].split()[1] != me:
+                            continue
+                    with open(f"/proc/{pid}/status") as f:
+                        hwm = next((line.split()[1] for line in f if line.startswith("VmHWM:")), "0")
+                    self.workers_mb = max(self.workers_mb, int(hwm) / 1024)
+                except (OSError, IndexError, ValueError):
+                    continue
 
 
 # ---------------------------------------------------------------- all

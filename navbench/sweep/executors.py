@@ -92,8 +92,8 @@ def make_batches(runs, batch_size=64, workers=1):
     """Pack runs into engine batches: runs that compute the same sensors share a batch, so they
     step in one lockstep engine whatever their algorithms; similar durations go together, so a
     batch stays full until its end. Batches hold at most ``batch_size`` runs, evened out, and
-    there are at least two per worker when there are enough runs (for load balance, and so that
-    a killed sweep keeps finished batches). Big batches are fast (64 worlds step 2x faster per
+    there are at least two per worker when there are enough runs, in a multiple of the worker
+    count (for load balance, and so that a killed sweep keeps finished batches). Big batches are fast (64 worlds step 2x faster per
     robot than 16); a killed sweep loses the batches in flight. Deterministic.
     """
     from navbench.sweep.runner import engine_key
@@ -105,6 +105,8 @@ def make_batches(runs, batch_size=64, workers=1):
     batches = []
     for key in sorted(groups):
         group = sorted(groups[key], key=lambda r: (-r.duration, r.algorithm.label, r.run_id))
-        size = math.ceil(len(group) / math.ceil(len(group) / limit))
+        count = math.ceil(len(group) / limit)
+        count = min(len(group), math.ceil(count / max(1, workers)) * max(1, workers))  # no idle tail
+        size = math.ceil(len(group) / count)
         batches += [group[i : i + size] for i in range(0, len(group), size)]
     return batches
