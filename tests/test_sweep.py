@@ -329,3 +329,16 @@ def test_a_world_condition_may_have_its_own_episode_seeds(tmp_path):
     assert by_world["empty_room"] == {(None, s) for s in range(5)}
     assert len(by_world["random 2x2 clutter 0.15"]) == 3 * 2
     assert len(expand(config, quick=True)) == 1 + 2  # quick: one seed each, two random worlds (the default)
+
+
+def test_paired_differences_pair_fixed_world_runs_by_seed():
+    """A fixed world has no world seed: its runs pair by episode seed (pandas' string dtype once made them one pair)."""
+    from navbench.sweep.summary import paired_table
+
+    runs = pd.DataFrame({"status": "ok", "condition": "empty_room", "world_hash": "h", "world_seed": None,
+                         "seed": [0, 1, 2, 0, 1, 2], "algorithm": ["a"] * 3 + ["b"] * 3,
+                         "coverage": [0.5, 0.6, 0.7, 0.1, 0.2, 0.3]})
+    runs["world_seed"] = runs["world_seed"].astype("Int64")
+    row = paired_table(runs, metrics=("coverage",)).iloc[0]
+    assert row["n_pairs"] == 3
+    assert row["median_diff"] == pytest.approx(0.4)

@@ -77,7 +77,10 @@ def summary_table(runs):
 def paired_table(runs, metrics=("coverage", "path_length_m", "t_cov_50", "t_cov_90", "time_to_goal_s")):
     """Paired differences (a - b) between algorithms on the same world, world seed and seed."""
     ok = runs[runs["status"] == "ok"].copy()
-    ok["pair_key"] = ok["world_hash"].astype(str) + "|" + ok["world_seed"].astype(str) + "|" + ok["seed"].astype(str)
+    # map(str), not astype(str): pandas' string dtype keeps a missing world seed (fixed worlds) missing,
+    # which would make every run of a fixed world one pair
+    ok["pair_key"] = [f"{h}|{w}|{s}" for h, w, s in zip(ok["world_hash"].map(str), ok["world_seed"].map(str),
+                                                        ok["seed"].map(str))]
     rows = []
     for condition, group in ok.groupby("condition", sort=True):
         algorithms = sorted(group["algorithm"].unique())
