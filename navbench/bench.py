@@ -200,14 +200,16 @@ def kernel_times(name, batch, repeats=5, inner=50):
     return {k: _median_time(loop(fn), repeats) / inner for k, fn in kernels.items()}
 
 
-#: Figures of ``../shared/performance.md`` for the same work, s per call (None: not given there).
+#: Figures of ``../shared/performance.md`` for the same work, s per call, by (kernel row, kernel).
 PERFORMANCE_NOTES = {
-    ("lidar", 64): 0.7e-3,
-    ("lidar", 1): 60e-6,
-    ("ir", 64): 0.17e-3,
-    ("coverage", 1): 20e-6,
-    ("coverage", 64): 64 * 1.8e-6,
-    ("rng", 64): 0.4e-3,
+    ("lidar@64", "lidar"): 0.7e-3,  # 64 robots x 180 beams, pre-filtered NumPy
+    ("lidar@1", "lidar"): 60e-6,  # "its floor is about 60 us per call"
+    ("vacuum@64", "ir"): 0.17e-3,  # IR, 64 robots (the notes' sum of the parts)
+    ("vacuum@1", "coverage"): 20e-6,  # one world, 1 cm capsule marking
+    ("vacuum@64", "coverage"): 64 * 1.8e-6,  # 64 worlds, windowed
+    ("lidar@64", "rng"): 0.4e-3,  # 64 robots x 3-4 noise streams with numpy Generators
+    ("vacuum@64", "physics"): 8 * 4.6 * 35e-6,  # 8 sub-steps of 64 separate spaces (4.6 x one shared space)
+    ("vacuum@1", "physics"): 8 * 1.7e-6,  # 8 sub-steps of one space
 }
 
 
@@ -296,12 +298,10 @@ def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_swee
     for name, kernels in (("lidar_1", "lidar@1"), ("lidar_64", "lidar@64"), ("vacuum_64", "vacuum@64")):
         total = sum(out["kernels"][kernels].values())
         ratios[f"{name}_step_over_kernel_sum"] = out["scenarios"][name]["step_ms"] / 1e3 / total
-    for label, times in out["kernels"].items():
-        batch = int(label.split("@")[1])
-        for kernel, t in times.items():
-            note = PERFORMANCE_NOTES.get((kernel, batch))
-            if note:
-                ratios[f"{kernel}@{batch}_over_performance_notes"] = t / note
+    for (label, kernel), note in PERFORMANCE_NOTES.items():
+        t = out["kernels"].get(label, {}).get(kernel)
+        if t is not None:
+            ratios[f"{kernel} ({label})_over_performance_notes"] = t / note
     if sweep:
         t0 = time.perf_counter()
         out["sweep"] = res = sweep_result(sweep_config, quick=quick_sweep)

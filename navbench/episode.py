@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -213,7 +214,26 @@ def _subset(obs, members):
     """The observation rows of ``members``; the observation itself when they are the whole batch."""
     if len(members) == len(obs["pose"]):  # members are unique and sorted, so this is every robot in order
         return obs
-    return {k: (v[members] if isinstance(v, np.ndarray) and v.ndim >= 1 else v) for k, v in obs.items()}
+    return _Rows(obs, members)
+
+
+class _Rows(Mapping):
+    """A read-only observation of some robots: each array is cut to their rows when first read."""
+
+    def __init__(self, obs, members):
+        self._obs, self._members, self._cut = obs, members, {}
+
+    def __getitem__(self, key):
+        if key not in self._cut:
+            v = self._obs[key]
+            self._cut[key] = v[self._members] if isinstance(v, np.ndarray) and v.ndim >= 1 else v
+        return self._cut[key]
+
+    def __iter__(self):
+        return iter(self._obs)
+
+    def __len__(self):
+        return len(self._obs)
 
 
 class _Recorder:

@@ -13,26 +13,37 @@ PS_LEFT = (5, 6)
 PS_RIGHT = (1, 2)
 
 
+def both(speed_left, speed_right, n):
+    """Wheel speeds (B, 2) from scalars or (B,) arrays."""
+    out = np.empty((n, 2))
+    out[:, 0] = speed_left
+    out[:, 1] = speed_right
+    return out
+
+
 def spin(direction, speed):
     """Wheel speeds (B, 2) spinning in place: direction +1 counter-clockwise (left), -1 clockwise."""
     d = np.asarray(direction, dtype=float)
-    return np.stack([-d * speed, d * speed], axis=-1)
+    return both(-d * speed, d * speed, len(d))
 
 
 def rotate_towards(heading, target, speed, gain=4.0):
     """Wheel speeds (B, 2) turning in place towards ``target`` (rad), proportional then saturated."""
     err = wrap_angle(np.asarray(target) - np.asarray(heading))
-    w = np.clip(gain * err, -1.0, 1.0) * speed
-    return np.stack([-w, w], axis=-1), np.abs(err)
-
-
-def both(speed_left, speed_right, n):
-    """Wheel speeds (B, 2) from scalars or (B,) arrays."""
-    return np.stack([np.broadcast_to(speed_left, n), np.broadcast_to(speed_right, n)], axis=-1).astype(float)
+    w = np.minimum(np.maximum(gain * err, -1.0), 1.0) * speed
+    return both(-w, w, len(w)), np.abs(err)
 
 
 def hold_heading(heading, target, speed, gain=3.0):
     """Wheel speeds (B, 2) driving at ``speed`` while steering proportionally onto ``target`` (rad)."""
     err = wrap_angle(np.asarray(target) - np.asarray(heading))
-    c = np.clip(gain * err, -0.5, 0.5) * speed
-    return np.stack([speed - c, speed + c], axis=-1)
+    c = np.minimum(np.maximum(gain * err, -0.5), 0.5) * speed
+    return both(speed - c, speed + c, len(c))
+
+
+def first_of(conditions, choices, default):
+    """``np.select`` by nested ``np.where``: the same values, fewer passes for a few conditions."""
+    out = default
+    for condition, choice in zip(reversed(conditions), reversed(choices)):
+        out = np.where(condition, choice, out)
+    return out

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from navbench.algorithms.base import Controller, Params, no_failure, param
-from navbench.algorithms.common import PS_FRONT_WIDE, both, hold_heading, rotate_towards, spin
+from navbench.algorithms.common import PS_FRONT_WIDE, both, first_of, hold_heading, rotate_towards, spin
 from navbench.algorithms.registry import register
 from navbench.world.epuck import AXLE_LENGTH, BODY_RADIUS, WHEEL_RADIUS
 
@@ -61,7 +61,9 @@ class VacuumParams(Params):
 
 def front_obstacle(obs, threshold):
     """(B,) bool: the study's read_front_obstacle() on the four front IR sensors."""
-    return obs["ir"][:, list(PS_FRONT_WIDE)].max(axis=1) > threshold
+    ir = obs["ir"]
+    a, b, c, d = PS_FRONT_WIDE  # max is exact in any order
+    return np.maximum(np.maximum(ir[:, a], ir[:, b]), np.maximum(ir[:, c], ir[:, d])) > threshold
 
 
 class _Vacuum(Controller):
@@ -105,7 +107,7 @@ class RandomVacuum(_Vacuum):
         self.turn = np.where(new, np.where(u[:, 0] < 0.5, -1.0, 1.0), self.turn)
         wander = ~blocked & (u[:, 1] < p.turn_probability)
         wander_turn = np.where(u[:, 2] < 0.5, -1.0, 1.0)
-        wheels = np.select(
+        wheels = first_of(
             [blocked[:, None], wander[:, None]],
             [spin(-self.turn, p.speed), spin(-wander_turn, p.speed)],  # study: (SPEED*turn, -SPEED*turn)
             default=both(p.speed, p.speed, n),
@@ -136,7 +138,7 @@ class ZigzagVacuum(_Vacuum):
         self.direction = np.where(new, -self.direction, self.direction)
         right_arc = both(p.speed, p.arc_ratio * p.speed, n)
         left_arc = both(p.arc_ratio * p.speed, p.speed, n)
-        wheels = np.select(
+        wheels = first_of(
             [blocked[:, None], (self.direction == 1)[:, None]],
             [both(p.turn_speed, -p.turn_speed, n), right_arc],
             default=left_arc,
@@ -186,7 +188,7 @@ class SnakeVacuum(_Vacuum):
         n = len(obs["pose"])
         blocked, new = self.encounter(obs)
         self.toggle = np.where(new, ~self.toggle, self.toggle)
-        wheels = np.select(
+        wheels = first_of(
             [blocked[:, None] & self.toggle[:, None], blocked[:, None]],
             [both(p.speed, -p.speed, n), both(-p.speed, p.speed, n)],
             default=both(p.speed, p.speed, n),
@@ -291,7 +293,7 @@ class SnakeLanes(_Vacuum):
         self.blocked_shifts = np.where(cross, 0, self.blocked_shifts)
         state = np.where(lane_start & ~cross, LANE, state)
         self.state = state
-        wheels = np.select(
+        wheels = first_of(
             [(state == TURN_OUT)[:, None] | (state == TURN_IN)[:, None], (state == SHIFT)[:, None]],
             [turning, hold_heading(odo[:, 2], self.target, 0.6 * p.speed)],
             default=hold_heading(odo[:, 2], self.lane_heading, p.speed),
