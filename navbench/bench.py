@@ -84,7 +84,7 @@ def time_episodes(episodes, repeats=3):
     from navbench.episode import run_episodes
 
     n_steps = int(round(episodes[0].duration / CONTROL_STEP))
-    run_episodes(episodes[: len(episodes)])  # warm-up: caches, first-touch memory
+    run_episodes(episodes)  # warm-up: caches, first-touch memory
     walls = []
     for _ in range(repeats):
         results = run_episodes(episodes)

@@ -96,3 +96,13 @@ def test_every_scenario_is_described():
     names = [name for name, _ in describe()]
     assert names == list(SCENARIOS)
     assert all(text for _, text in describe())
+
+
+def test_bench_room_is_the_irsim_benchmark_room():
+    """5 m x 5 m with 30 separate obstacles, the goal reachable from the start."""
+    world = scenario("bench_room")
+    assert len(world.obstacles) + len(world.circles) == 30
+    assert world.bounds[2] - world.bounds[0] == pytest.approx(5.1)  # 5 m inside, 0.05 m walls
+    parts = list(world.obstacles) + [Point(x, y).buffer(r) for x, y, r in world.circles]
+    assert all(not a.intersects(b) for i, a in enumerate(parts) for b in parts[i + 1:])
+    assert component_label(world, world.start[:2]) == component_label(world, world.goal) > 0
