@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -32,20 +33,31 @@ from navbench.world.scenarios import scenario  # noqa: E402
 IRSIM_ROBOTS = (1, 5, 10)
 
 
+def _median_rates(results):
+    """One result dict from several, with the median steps/s (robot-steps/s follow)."""
+    out = dict(results[0])
+    out["steps_per_s"] = statistics.median(r["steps_per_s"] for r in results)
+    out["robot_steps_per_s"] = out["steps_per_s"] * out.get("n_robots", out.get("batch", 1))
+    return out
+
+
 def compare(steps=300, repeats=3, log=print):
-    """Measure both simulators; returns a JSON-able dict with the two ratios."""
+    """Measure both simulators in ``repeats`` alternating rounds (medians kept, so the machine's drift
+    hits both alike); returns a JSON-able dict with the two ratios."""
     tune_allocator()
     world = scenario("bench_room")
-    irsim = {}
-    for n in IRSIM_ROBOTS:
-        irsim[n] = irsim_peer.measure(world, n_robots=n, steps=max(20, steps // n), repeats=repeats)
-        log(f"ir-sim {n:>2} robots: {irsim[n]['steps_per_s']:8.1f} steps/s, "
-            f"{irsim[n]['robot_steps_per_s']:8.1f} robot-steps/s")
-    ours = {}
-    for name, n in (("lidar_1", 5 * steps), ("lidar_64", steps)):
-        ours[name] = bench.scenario_result(name, n, repeats)
-        log(f"navbench {name}: {ours[name]['steps_per_s']:9.1f} steps/s, "
-            f"{ours[name]['robot_steps_per_s']:9.1f} robot-steps/s")
+    samples = {}
+    for _ in range(repeats):
+        for n in IRSIM_ROBOTS:
+            samples.setdefault(n, []).append(irsim_peer.measure(world, n_robots=n, steps=max(20, steps // n),
+                                                                repeats=1))
+        for name, n in (("lidar_1", 5 * steps), ("lidar_64", steps)):
+            samples.setdefault(name, []).append(bench.scenario_result(name, n, repeats=1))
+    irsim = {n: _median_rates(samples[n]) for n in IRSIM_ROBOTS}
+    ours = {name: _median_rates(samples[name]) for name in ("lidar_1", "lidar_64")}
+    for key, r in [*irsim.items(), *ours.items()]:
+        log(f"{'ir-sim' if isinstance(key, int) else 'navbench'} {key}: {r['steps_per_s']:9.1f} steps/s, "
+            f"{r['robot_steps_per_s']:9.1f} robot-steps/s")
     best = max(r["robot_steps_per_s"] for r in irsim.values())
     return {
         "machine": bench.machine(),

@@ -153,7 +153,7 @@ def _observation(sim):
     return obs
 
 
-def kernel_times(name, batch, repeats=5, inner=50):
+def kernel_times(name, batch, repeats=3, inner=50):
     """Seconds per call of each kernel of scenario ``name`` at ``batch`` worlds (median of repeats)."""
     from navbench.metrics.coverage import CoverageGrid
     from navbench.world import raycast
@@ -282,20 +282,42 @@ class _PeakMemory:
 # ---------------------------------------------------------------- all
 
 
+#: (kernel row, scenario it is cut from, batch); rows paired with a whole-step scenario are timed in
+#: alternation with it, so that the machine's drift hits both alike
+KERNEL_ROWS = (("lidar@1", "lidar_1", 1), ("lidar@64", "lidar_64", 64), ("vacuum@1", "vacuum_64", 1),
+               ("vacuum@64", "vacuum_64", 64))
+PAIRED = {"lidar_1": "lidar@1", "lidar_64": "lidar@64", "vacuum_64": "vacuum@64"}
+
+
+def _medians(samples):
+    return {k: statistics.median(v) for k, v in samples.items()}
+
+
 def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_sweep=True, sweep=True, log=print):
-    """Every benchmark; returns a JSON-able dict with the ratios."""
+    """Every benchmark; returns a JSON-able dict with the ratios.
+
+    Each scenario and its kernels are measured in ``repeats`` alternating rounds
+    (one timed run of each per round) and the medians kept.
+    """
     out = {"machine": machine(), "scenarios": {}, "kernels": {}, "ratios": {}}
+    rows = {label: (scenario, batch) for label, scenario, batch in KERNEL_ROWS}
     for name, n in (("lidar_1", 5 * steps), ("lidar_64", steps), ("vacuum_64", steps)):
-        out["scenarios"][name] = res = scenario_result(name, n, repeats)
-        log(f"{name}: {res['step_ms']:.3f} ms/step, {res['robot_steps_per_s']:,.0f} robot-steps/s")
-    for scenario, batches in (("lidar_1", (1, 64)), ("vacuum_64", (1, 64))):
-        for batch in batches:
-            label = f"{scenario.split('_')[0]}@{batch}"
-            out["kernels"][label] = times = kernel_times(scenario if batch == 1 or scenario != "lidar_1"
-                                                         else "lidar_64", batch)
-            log(f"kernels {label}: " + ", ".join(f"{k} {v * 1e6:.0f} us" for k, v in times.items()))
+        label = PAIRED[name]
+        runs, kernels = [], {}
+        for _ in range(repeats):
+            runs.append(scenario_result(name, n, repeats=1))
+            for k, t in kernel_times(*rows[label], repeats=1).items():
+                kernels.setdefault(k, []).append(t)
+        step = statistics.median(r["step_ms"] for r in runs) / 1e3
+        batch = runs[0]["batch"]
+        out["scenarios"][name] = res = {"batch": batch, "step_ms": step * 1e3, "steps_per_s": 1.0 / step,
+                                        "robot_steps_per_s": batch / step}
+        out["kernels"][label] = _medians(kernels)
+        log(f"{name}: {res['step_ms']:.3f} ms/step, {res['robot_steps_per_s']:,.0f} robot-steps/s; kernels "
+            + ", ".join(f"{k} {v * 1e6:.0f} us" for k, v in out["kernels"][label].items()))
+    out["kernels"]["vacuum@1"] = kernel_times(*rows["vacuum@1"], repeats=repeats)
     ratios = out["ratios"]
-    for name, kernels in (("lidar_1", "lidar@1"), ("lidar_64", "lidar@64"), ("vacuum_64", "vacuum@64")):
+    for name, kernels in PAIRED.items():
         total = sum(out["kernels"][kernels].values())
         ratios[f"{name}_step_over_kernel_sum"] = out["scenarios"][name]["step_ms"] / 1e3 / total
     for (label, kernel), note in PERFORMANCE_NOTES.items():
