@@ -38,6 +38,8 @@ def _median_rates(results):
     out = dict(results[0])
     out["steps_per_s"] = statistics.median(r["steps_per_s"] for r in results)
     out["robot_steps_per_s"] = out["steps_per_s"] * out.get("n_robots", out.get("batch", 1))
+    if "step_ms" in out:
+        out["step_ms"] = 1e3 / out["steps_per_s"]
     return out
 
 

@@ -110,7 +110,8 @@ class NormalBlock:
         self.half = int(bounds[-1])
 
     def draw(self, step, idx):
-        u = _uniform_bits(self.keys[idx], np.uint64(step) * self.width + self.offset)
+        keys = self.keys if len(idx) == len(self.keys) else self.keys[idx]  # idx: sorted, unique
+        u = _uniform_bits(keys, np.uint64(step) * self.width + self.offset)
         r = np.log(u[:, : self.half])
         r *= -2.0
         np.sqrt(r, out=r)

@@ -103,8 +103,8 @@ class RobotSpace:
 
     def in_contact(self):
         """True if the robot touches a solid (an arbiter with contact points)."""
-        hits = []
-        self.robot.each_arbiter(lambda arb: hits.append(len(arb.contact_point_set.points) > 0))
+        hits = []  # cpArbiterGetCount is the count of the arbiter's contact point set
+        self.robot.each_arbiter(lambda arb: hits.append(lib.cpArbiterGetCount(arb._arbiter) > 0))
         return any(hits)
 
 

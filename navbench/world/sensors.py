@@ -132,7 +132,11 @@ def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):
     if noise is None or sigma == 0.0:
         return ranges
     hit = ranges < max_range
-    return np.where(hit, np.minimum(np.maximum(ranges + sigma * max_range * noise, 0.0), max_range), max_range)
+    noisy = np.multiply(noise, sigma * max_range)
+    np.add(ranges, noisy, out=noisy)
+    np.maximum(noisy, 0.0, out=noisy)
+    np.minimum(noisy, max_range, out=noisy)
+    return np.where(hit, noisy, max_range)
 
 
 class Odometry:

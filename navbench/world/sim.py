@@ -125,16 +125,25 @@ class Simulation:
         if cfg.ir:
             origins, angles = sensors_mod.ir_rays(poses)
             dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx)
-            obs["ir"][idx] = sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"] if noise else None)
+            self._put("ir", idx, sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"] if noise else None))
         if cfg.ground:
             points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
             refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
-            obs["ground"][idx] = sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"] if noise else None)
+            self._put("ground", idx, sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"] if noise
+                                                               else None))
         if cfg.lidar:
             ranges = raycast.cast_fan(geometry, poses[:, :2], poses[:, 2], cfg.lidar_beams,
                                       cfg.lidar_fov, cfg.lidar_range)
-            obs["lidar"][idx] = sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"), cfg.lidar_noise)
+            self._put("lidar", idx, sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"),
+                                                             cfg.lidar_noise))
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
+
+    def _put(self, key, idx, values):
+        """Store the readings ``values`` (K, n) of robots ``idx``; the others keep their last readings."""
+        if len(idx) == self.n_worlds:
+            self._last[key] = values  # a fresh array: observe() returns copies
+        else:
+            self._last[key][idx] = values
 
     def step(self, wheels, active=None):
         """Apply wheel speeds (B, 2) rad/s (clamped to +/-6.28) for one control step.
