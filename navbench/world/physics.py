@@ -140,8 +140,8 @@ class BatchPhysics:
         idx = np.arange(len(self.spaces)) if active is None else np.flatnonzero(active)
         if len(idx) == 0:
             return wheels
-        vx, vy, w_sub = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
-        self.poses[idx] = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), w_sub.tolist())
+        vx, vy, yaw_rate = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
+        self.poses[idx] = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), yaw_rate.tolist())
         near = idx[self._near_solid(idx, BODY_RADIUS + CONTACT_MARGIN)]
         self.contact[idx] = False
         for b in near.tolist():
