@@ -15,6 +15,7 @@ import shapely
 from shapely.geometry import Point, Polygon, box
 
 from navbench.world.epuck import BODY_RADIUS
+from navbench.world.raycast import point_segment_offset
 
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 
@@ -79,14 +80,7 @@ def within_distance(px, py, ax, ay, bx, by, r):
     ``dx**2 + dy**2`` could disagree with ``np.hypot``, are decided by
     ``np.hypot``: the answer is exactly the simple twin's.
     """
-    ex = bx - ax
-    ey = by - ay
-    length2 = ex * ex + ey * ey
-    positive = length2 > 0.0
-    u = ((px - ax) * ex + (py - ay) * ey) / np.where(positive, length2, 1.0)
-    u = np.minimum(np.maximum(np.where(positive, u, 0.0), 0.0), 1.0)
-    dx = px - (ax + u * ex)
-    dy = py - (ay + u * ey)
+    dx, dy = point_segment_offset(px, py, ax, ay, bx, by)
     q = dx * dx + dy * dy
     r2 = r * r
     inside = q <= r2 * (1.0 - 1e-12)

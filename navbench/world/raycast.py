@@ -59,15 +59,20 @@ def ray_circle_distance(ox, oy, dx, dy, cx, cy, r):
     return np.where(c <= 0.0, 0.0, t)
 
 
-def point_segment_distance(px, py, ax, ay, bx, by):
-    """Euclidean distance from points p to segments a-b, elementwise (m)."""
+def point_segment_offset(px, py, ax, ay, bx, by):
+    """(dx, dy): points p minus their closest points on segments a-b, elementwise (m)."""
     ex = bx - ax
     ey = by - ay
     length2 = ex * ex + ey * ey
     positive = length2 > 0.0
     u = ((px - ax) * ex + (py - ay) * ey) / np.where(positive, length2, 1.0)
     u = np.minimum(np.maximum(np.where(positive, u, 0.0), 0.0), 1.0)
-    return np.hypot(px - (ax + u * ex), py - (ay + u * ey))
+    return px - (ax + u * ex), py - (ay + u * ey)
+
+
+def point_segment_distance(px, py, ax, ay, bx, by):
+    """Euclidean distance from points p to segments a-b, elementwise (m)."""
+    return np.hypot(*point_segment_offset(px, py, ax, ay, bx, by))
 
 
 def cast_dense(origins, angles, segments, circles, max_range, chunk=4096):
