@@ -163,7 +163,8 @@ def kernel_times(name, batch, repeats=3, inner=50):
     cfg = sim.config
     idx = np.arange(batch)
     pose = sim.physics.poses.copy()
-    geometry, lines, line_world, floor = sim._subset(idx)
+    geometry, lines, line_world, floor, _ = sim._subset(idx)
+    fan = raycast.FanCaster(geometry, cfg.lidar_beams, cfg.lidar_fov, cfg.lidar_range)
     wheels = controller.act(obs)
     noise = sim._noise(idx)
     coverage = CoverageGrid(sim.worlds)
@@ -174,7 +175,8 @@ def kernel_times(name, batch, repeats=3, inner=50):
 
     def ir(_):
         origins, angles = sensors_mod.ir_rays(pose)
-        dist = raycast.cast_rays_batch(sim.geometry, pose[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx)
+        dist = raycast.cast_rays_batch(sim.geometry, pose[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
+                                       sensors_mod.IR_REACH)
         sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"])
 
     def ground(_):
@@ -182,9 +184,9 @@ def kernel_times(name, batch, repeats=3, inner=50):
         refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
         sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"])
 
-    def lidar(_):
-        ranges = raycast.cast_fan(geometry, pose[:, :2], pose[:, 2], cfg.lidar_beams, cfg.lidar_fov,
-                                  cfg.lidar_range)
+    def lidar(k):  # along the recorded run, so the caster gathers candidates as often as in a run
+        p = poses[k % len(poses)]
+        ranges = fan.cast(p[:, :2], p[:, 2])
         sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise["lidar"], cfg.lidar_noise)
 
     kernels = {

@@ -343,6 +343,22 @@ def test_fan_of_a_world_does_not_depend_on_its_batch_mates(origins, k, n_beams, 
     assert np.array_equal(solo, last)
 
 
+@settings(max_examples=30, deadline=None)
+@given(origins=all_world_origins(), headings=headings_st, seed=st.integers(0, 2**32 - 1),
+       slack=st.sampled_from([0.01, 0.05, 0.3]), **fan_params)
+def test_fan_caster_matches_the_stateless_fan_along_a_walk(origins, headings, seed, slack, n_beams, fov, max_range):
+    """The caster keeps candidates between calls; along random walks (each world at its
+    own pace, some standing still) every fan equals a fresh :func:`cast_fan` to the bit."""
+    rng = np.random.default_rng(seed)
+    caster = raycast.FanCaster(GEOMETRY, n_beams, fov, max_range, slack=slack)
+    pace = rng.choice([0.0, 0.004, 0.03, 0.2], size=len(WORLDS))  # m per call
+    for _ in range(12):
+        got = caster.cast(origins, headings)
+        assert np.array_equal(got, raycast.cast_fan(GEOMETRY, origins, headings, n_beams, fov, max_range))
+        origins = origins + pace[:, None] * rng.normal(size=origins.shape)
+        headings = headings + rng.normal(scale=0.3, size=len(headings))
+
+
 @settings(max_examples=40, deadline=None)
 @given(poses=st.tuples(*(near_wall_pose(w) for w in WORLDS)).map(np.array), k=st.integers(0, len(WORLDS) - 1))
 def test_ir_rays_of_a_world_do_not_depend_on_its_batch_mates(poses, k):

@@ -130,19 +130,21 @@ class BatchGeometry:
             circle_world=np.repeat(np.arange(len(circs)), [len(c) for c in circs]),
         )
 
-    def near(self, centres, reach):
+    def near(self, centres, reach, worlds=None):
         """Primitives within ``reach`` (m) of each world's point ``centres`` (B, 2).
 
-        Returns (segment indices, circle indices) of the candidates.
+        ``worlds`` (B,) bool limits the scan to those worlds. Returns (segment
+        indices, circle indices) of the candidates.
         """
-        s = self.segments
-        c = centres[self.segment_world]
+        seg_idx = np.arange(len(self.segments)) if worlds is None else np.flatnonzero(worlds[self.segment_world])
+        s = self.segments[seg_idx]
+        c = centres[self.segment_world[seg_idx]]
         d = point_segment_distance(c[:, 0], c[:, 1], s[:, 0], s[:, 1], s[:, 2], s[:, 3])
-        seg_idx = np.flatnonzero(d <= reach)
-        cc = centres[self.circle_world]
-        dc = np.hypot(cc[:, 0] - self.circles[:, 0], cc[:, 1] - self.circles[:, 1])
-        circ_idx = np.flatnonzero(dc - self.circles[:, 2] <= reach)
-        return seg_idx, circ_idx
+        circ_idx = np.arange(len(self.circles)) if worlds is None else np.flatnonzero(worlds[self.circle_world])
+        cc = centres[self.circle_world[circ_idx]]
+        circles = self.circles[circ_idx]
+        dc = np.hypot(cc[:, 0] - circles[:, 0], cc[:, 1] - circles[:, 1])
+        return seg_idx[d <= reach], circ_idx[dc - circles[:, 2] <= reach]
 
     @cached_property
     def grid(self):
@@ -215,9 +217,18 @@ class Grid:
         cell = self.offset[worlds] + i[:, 1] * self.shape[worlds, 0] + i[:, 0]
         out = []
         for start, items in (self.segments, self.circles):
-            owner, pos = _expand(start[cell], start[cell + 1] - start[cell])
+            first = start[cell]
+            count = start[cell + 1] - first
+            if not count.any():  # the common case away from solids
+                out.append((_NONE, _NONE))
+                continue
+            owner, pos = _expand(first, count)
             out.append((owner, items[pos]))
         return tuple(out)
+
+
+_NONE = np.zeros(0, dtype=np.int64)
+_NONE.flags.writeable = False
 
 
 def _boxes_of_segments(s):
@@ -228,17 +239,19 @@ def _boxes_of_circles(c):
     return c[:, :2] - c[:, 2:3], c[:, :2] + c[:, 2:3]
 
 
-def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None):
+def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None, reach=None):
     """Rays with individual origins in B worlds (IR sensors).
 
     geometry: :class:`BatchGeometry`; centres: (K, 2) robot centres, m, in
     worlds ``worlds`` (K,) (default: world k for row k); origins: (K, R, 2) m;
-    angles: (K, R) rad, world frame. Every origin must lie within
-    ``reach = max|origin - centre|`` of its centre. Returns (K, R) m.
+    angles: (K, R) rad, world frame. ``reach`` (m) bounds how far from its
+    centre a ray can hit, ``max_range + max|origin - centre|`` (computed if
+    None; callers with fixed sensor offsets pass it). Returns (K, R) m.
     """
     n_robots, n_rays = angles.shape
     worlds = np.arange(n_robots) if worlds is None else np.asarray(worlds)
-    reach = max_range + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
+    if reach is None:
+        reach = max_range + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
     out = np.full(n_robots * n_rays, float(max_range))
     dirs_x = np.cos(angles).ravel()
     dirs_y = np.sin(angles).ravel()
@@ -300,52 +313,92 @@ def cast_fan(geometry, origins, headings, n_beams, fov, max_range):
     """Lidar fans: ``n_beams`` evenly spaced beams per world (see :func:`fan_angles`).
 
     origins: (B, 2) m; headings: (B,) rad. Returns (B, n_beams) m, exact in
-    float64, ``max_range`` for beams that hit nothing within range.
+    float64, ``max_range`` for beams that hit nothing within range. A
+    stateless call of :class:`FanCaster` (which a simulation keeps between steps).
+    """
+    return FanCaster(geometry, n_beams, fov, max_range, slack=0.0).cast(origins, headings)
+
+
+class FanCaster:
+    """Lidar fans of ``n_beams`` beams over one :class:`BatchGeometry`, cast step after step.
+
+    ``cast(origins (B, 2), headings (B,))`` returns (B, n_beams) m, exact in float64.
 
     What does not change along a primitive's beams (its offset from the
     origin, the cross product in the segment test, the circle's power) is
     computed once per primitive; per (primitive, beam) pair only the terms of
     :func:`ray_segment_distance` and :func:`ray_circle_distance` that involve
     the beam remain, in the same order, so the results are the same to the bit.
+
+    Candidates are the primitives within ``max_range + slack`` (m) of where
+    each robot stood when its list was last gathered; a robot's list is
+    gathered again once it has moved more than ``slack`` from there. So they
+    always include every primitive within range (the extra ones lie beyond
+    it and never shorten a beam), and most steps skip the scan.
     """
-    n_worlds = len(origins)
-    out = np.full(n_worlds * n_beams, float(max_range))
-    seg_idx, circ_idx = geometry.near(origins, max_range)
 
-    # Segments: the arc between the two endpoints' bearings (< pi wide).
-    w = geometry.segment_world[seg_idx]
-    s = geometry.segments[seg_idx]
-    ox, oy, hd = origins[w, 0], origins[w, 1], headings[w]
-    a0 = np.arctan2(s[:, 1] - oy, s[:, 0] - ox) - hd
-    delta = wrap_angle(np.arctan2(s[:, 3] - oy, s[:, 2] - ox) - hd - a0)
-    seg_lo = np.where(delta < 0.0, a0 + delta, a0)
+    def __init__(self, geometry, n_beams, fov, max_range, slack=0.05):
+        self.geometry = geometry
+        self.n_beams, self.fov, self.max_range, self.slack = int(n_beams), float(fov), float(max_range), slack
+        self.angles = fan_angles(self.n_beams, self.fov)  # (n_beams,) relative to the heading
+        self._centres = np.full((geometry.n_worlds, 2), np.inf)  # where each list was gathered
+        self._segs = self._circs = np.zeros(0, dtype=np.int64)
+        self._interval = None
 
-    # Circles: centre bearing +- asin(r / d); the whole fan if the origin is inside.
-    wc = geometry.circle_world[circ_idx]
-    c = geometry.circles[circ_idx]
-    cx, cy = c[:, 0] - origins[wc, 0], c[:, 1] - origins[wc, 1]
-    dist = np.hypot(cx, cy)
-    half = np.where(dist > c[:, 2], np.arcsin(np.minimum(c[:, 2] / np.maximum(dist, 1e-300), 1.0)), np.pi)
+    def cast(self, origins, headings):
+        self._gather(origins)
+        n_worlds, n_beams, g = len(origins), self.n_beams, self.geometry
+        out = np.full(n_worlds * n_beams, self.max_range)
+        seg_idx, circ_idx, interval = self._segs, self._circs, self._interval
 
-    # One expansion for both kinds, intervals ordered so that segments' pairs come first.
-    n_segs, n_prims = len(seg_idx), len(seg_idx) + len(circ_idx)
-    starts, counts = _arc_to_beams(np.concatenate([seg_lo, np.arctan2(cy, cx) - headings[wc] - half]),
-                                   np.concatenate([np.abs(delta), 2.0 * half]), n_beams, fov)
-    segs, circs = np.arange(n_segs), np.arange(n_segs, n_prims)
-    interval = np.concatenate([segs, segs + n_prims, circs, circs + n_prims])
-    starts, counts = starts[interval], counts[interval]
-    owner, beam = _expand(starts, counts)
-    owner = interval[owner] % n_prims
-    ray = np.concatenate([w, wc])[owner] * n_beams + beam
-    theta = headings[:, None] + fan_angles(n_beams, fov)  # (B, n_beams) world-frame beam angles
-    dx, dy = np.cos(theta).ravel()[ray], np.sin(theta).ravel()[ray]
-    split = int(counts[: 2 * n_segs].sum())
-    t = np.empty(len(owner))
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t[:split] = _fan_segments(s, ox, oy, owner[:split], dx[:split], dy[:split])
-        t[split:] = _fan_circles(c, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
-    np.minimum.at(out, ray, t)
-    return out.reshape(n_worlds, n_beams)
+        # Segments: the arc between the two endpoints' bearings (< pi wide).
+        w = g.segment_world[seg_idx]
+        s = g.segments[seg_idx]
+        ox, oy, hd = origins[w, 0], origins[w, 1], headings[w]
+        a0 = np.arctan2(s[:, 1] - oy, s[:, 0] - ox) - hd
+        delta = wrap_angle(np.arctan2(s[:, 3] - oy, s[:, 2] - ox) - hd - a0)
+        seg_lo = np.where(delta < 0.0, a0 + delta, a0)
+
+        # Circles: centre bearing +- asin(r / d); the whole fan if the origin is inside.
+        wc = g.circle_world[circ_idx]
+        c = g.circles[circ_idx]
+        cx, cy = c[:, 0] - origins[wc, 0], c[:, 1] - origins[wc, 1]
+        dist = np.hypot(cx, cy)
+        half = np.where(dist > c[:, 2], np.arcsin(np.minimum(c[:, 2] / np.maximum(dist, 1e-300), 1.0)), np.pi)
+
+        # One expansion for both kinds, intervals ordered so that segments' pairs come first.
+        n_segs, n_prims = len(seg_idx), len(seg_idx) + len(circ_idx)
+        starts, counts = _arc_to_beams(np.concatenate([seg_lo, np.arctan2(cy, cx) - headings[wc] - half]),
+                                       np.concatenate([np.abs(delta), 2.0 * half]), n_beams, self.fov)
+        starts, counts = starts[interval], counts[interval]
+        owner, beam = _expand(starts, counts)
+        owner = interval[owner] % n_prims
+        ray = np.concatenate([w, wc])[owner] * n_beams + beam
+        theta = headings[:, None] + self.angles  # (B, n_beams) world-frame beam angles
+        dx, dy = np.cos(theta).ravel()[ray], np.sin(theta).ravel()[ray]
+        split = int(counts[: 2 * n_segs].sum())
+        t = np.empty(len(owner))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            t[:split] = _fan_segments(s, ox, oy, owner[:split], dx[:split], dy[:split])
+            t[split:] = _fan_circles(c, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
+        np.minimum.at(out, ray, t)
+        return out.reshape(n_worlds, n_beams)
+
+    def _gather(self, origins):
+        """Renew the candidate lists of the robots that moved more than ``slack`` since theirs were made."""
+        moved = ~(np.hypot(*(origins - self._centres).T) <= self.slack)  # (B,); True for a first call
+        if not moved.any():
+            return
+        g = self.geometry
+        self._centres[moved] = origins[moved]
+        segs, circs = g.near(self._centres, self.max_range + self.slack, moved)
+        if not moved.all():
+            segs = np.concatenate([self._segs[~moved[g.segment_world[self._segs]]], segs])
+            circs = np.concatenate([self._circs[~moved[g.circle_world[self._circs]]], circs])
+        self._segs, self._circs = segs, circs
+        n_segs, n_prims = len(segs), len(segs) + len(circs)
+        seg_rows, circ_rows = np.arange(n_segs), np.arange(n_segs, n_prims)  # each arc's two intervals
+        self._interval = np.concatenate([seg_rows, seg_rows + n_prims, circ_rows, circ_rows + n_prims])
 
 
 def _fan_segments(s, ox, oy, owner, dx, dy):

@@ -68,6 +68,10 @@ def body_to_world(poses, points):
     return out
 
 
+#: m, how far from the robot's centre an IR ray can reach (range plus the sensors' offset, rounded up)
+IR_REACH = epuck.IR_MAX_RANGE + float(np.max(np.hypot(epuck.IR_POSES[:, 0], epuck.IR_POSES[:, 1]))) + 1e-9
+
+
 def ir_rays(poses):
     """Origins (B, 8, 2) m and world angles (B, 8) rad of the IR rays ps0..ps7."""
     origins = body_to_world(poses, epuck.IR_POSES[:, :2])

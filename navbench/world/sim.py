@@ -90,22 +90,24 @@ class Simulation:
         return self._normals.draw(self.step_count, idx)
 
     def _subset(self, idx):
-        """Geometry and floor lines of the worlds ``idx`` (cached: the active set changes rarely)."""
+        """Geometry, floor lines and lidar caster of the worlds ``idx`` (cached: the active set changes rarely)."""
         key = idx.tobytes()
         if key not in self._subsets:
             if len(idx) == self.n_worlds:
-                self._subsets = {key: (self.geometry, self.lines, self.line_world, self.floor)}
+                geometry, lines, line_world, floor = self.geometry, self.lines, self.line_world, self.floor
             else:
                 remap = np.full(self.n_worlds, -1)
                 remap[idx] = np.arange(len(idx))
                 g = self.geometry
                 segs = remap[g.segment_world] >= 0
                 circs = remap[g.circle_world] >= 0
-                lines = remap[self.line_world] >= 0
+                on = remap[self.line_world] >= 0
                 geometry = raycast.BatchGeometry(len(idx), g.segments[segs], remap[g.segment_world[segs]],
                                                  g.circles[circs], remap[g.circle_world[circs]])
-                self._subsets = {key: (geometry, self.lines[lines], remap[self.line_world[lines]],
-                                       self.floor[idx])}
+                lines, line_world, floor = self.lines[on], remap[self.line_world[on]], self.floor[idx]
+            cfg = self.config
+            fan = raycast.FanCaster(geometry, cfg.lidar_beams, cfg.lidar_fov, cfg.lidar_range) if cfg.lidar else None
+            self._subsets = {key: (geometry, lines, line_world, floor, fan)}
         return self._subsets[key]
 
     def observe(self, active=None):
@@ -116,7 +118,7 @@ class Simulation:
         """
         cfg = self.config
         idx = np.arange(self.n_worlds) if active is None else np.flatnonzero(active)
-        geometry, lines, line_world, floor = self._subset(idx)
+        _, lines, line_world, floor, fan = self._subset(idx)
         poses = self.physics.poses[idx]
         obs = self._last
         noise = self._noise(idx)
@@ -124,7 +126,8 @@ class Simulation:
                    contact=self.physics.contact, time=self.time)  # copied on return
         if cfg.ir:
             origins, angles = sensors_mod.ir_rays(poses)
-            dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx)
+            dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
+                                           sensors_mod.IR_REACH)
             self._put("ir", idx, sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"] if noise else None))
         if cfg.ground:
             points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
@@ -132,8 +135,7 @@ class Simulation:
             self._put("ground", idx, sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"] if noise
                                                                else None))
         if cfg.lidar:
-            ranges = raycast.cast_fan(geometry, poses[:, :2], poses[:, 2], cfg.lidar_beams,
-                                      cfg.lidar_fov, cfg.lidar_range)
+            ranges = fan.cast(poses[:, :2], poses[:, 2])
             self._put("lidar", idx, sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"),
                                                              cfg.lidar_noise))
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
