@@ -81,13 +81,22 @@ def within_distance(px, py, ax, ay, bx, by, r):
     ``np.hypot``: the answer is exactly the simple twin's.
     """
     dx, dy = point_segment_offset(px, py, ax, ay, bx, by)
+    inside = np.zeros(np.shape(dx), dtype=bool)
+    inside.flat[_within(dx, dy, r)] = True
+    return inside
+
+
+def _within(dx, dy, r):
+    """Flat indices of the offsets (dx, dy) no longer than ``r``: see :func:`within_distance`."""
     q = dx * dx + dy * dy
     r2 = r * r
-    inside = q <= r2 * (1.0 - 1e-12)
-    edge = np.flatnonzero(~inside & (q <= r2 * (1.0 + 1e-12)))
-    if len(edge):
-        inside.flat[edge] = np.hypot(dx.flat[edge], dy.flat[edge]) <= r
-    return inside
+    maybe = np.flatnonzero(q <= r2 * (1.0 + 1e-12))
+    edge = np.flatnonzero(q.flat[maybe] > r2 * (1.0 - 1e-12))
+    if len(edge) == 0:
+        return maybe
+    keep = np.ones(len(maybe), dtype=bool)
+    keep[edge] = np.hypot(dx.flat[maybe[edge]], dy.flat[maybe[edge]]) <= r
+    return maybe[keep]
 
 
 class CoverageGrid:
@@ -116,6 +125,7 @@ class CoverageGrid:
         self.covered = np.zeros_like(self.coverable)
         self.total = np.array([m.sum() for m in masks], dtype=np.int64)
         self.count = np.zeros(len(masks), dtype=np.int64)
+        self._narrowest = int(self.shapes.min()) if len(masks) else 0  # cells, the smallest grid side
 
     @property
     def fraction(self):
@@ -127,31 +137,56 @@ class CoverageGrid:
         if len(idx) == 0:
             return
         a, b = p0[idx], p1[idx]
-        r, res = self.radius, self.res
-        lo = np.minimum(a, b) - r
-        hi = np.maximum(a, b) + r
         org = self.origins[idx]
-        i0 = np.floor((lo - org) / res).astype(np.int64)  # (K, 2) as (x, y) cell indices
-        i1 = np.ceil((hi - org) / res).astype(np.int64)
+        i0 = np.floor((np.minimum(a, b) - self.radius - org) / self.res).astype(np.int64)  # (K, 2) x, y cells
+        i1 = np.ceil((np.maximum(a, b) + self.radius - org) / self.res).astype(np.int64)
         width = int((i1 - i0).max()) + 1
-        offs = np.arange(width)
-        ix = i0[:, 0, None, None] + offs[None, None, :]  # (K, 1, W)
-        iy = i0[:, 1, None, None] + offs[None, :, None]  # (K, W, 1)
-        ny = self.shapes[idx, 0][:, None, None]
-        nx = self.shapes[idx, 1][:, None, None]
-        cx = org[:, 0, None, None] + ix * res
-        cy = org[:, 1, None, None] + iy * res
-        swept = within_distance(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
-                                b[:, 0, None, None], b[:, 1, None, None], r)
-        # bounds are tested on the (K, 1, W) and (K, W, 1) factors, before they broadcast to (K, W, W)
-        hit = swept & ((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))
-        row = self.offsets[idx][:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
-        flat = row + np.minimum(np.maximum(ix, 0), nx - 1)
-        k, _, _ = np.nonzero(hit)
-        cells = flat[hit]
+        if width <= self._narrowest:
+            cells, k = self._window_cells(idx, a, b, i0, width)
+        else:
+            cells, k = self._masked_cells(idx, a, b, i0, width)
         new = self.coverable[cells] & ~self.covered[cells]
         self.covered[cells[new]] = True
         self.count[idx] += np.bincount(k[new], minlength=len(idx))
+
+    def _window_cells(self, idx, a, b, i0, width):
+        """(flat cells, robot of each) swept by capsules a-b (K, 2), tested over a ``width``-cell
+        window per robot from ``i0`` (K, 2), first moved inside the grid (it fits: the grid
+        is at least ``width`` wide). The cells it then spans beyond the capsule's box are
+        more than a cell from the capsule, so the swept cells are :meth:`_masked_cells`'s."""
+        nx_ny = self.shapes[idx, ::-1]
+        i0 = np.minimum(np.maximum(i0, 0), nx_ny - width)
+        offs = np.arange(width)
+        ix = i0[:, 0, None, None] + offs  # (K, 1, W)
+        iy = i0[:, 1, None, None] + offs[:, None]  # (K, W, 1)
+        swept = self._swept(idx, a, b, ix, iy)
+        flat = (self.offsets[idx][:, None, None] + iy * nx_ny[:, 0, None, None]) + ix  # (K, W, W)
+        return flat.ravel()[swept], swept // (width * width)
+
+    def _masked_cells(self, idx, a, b, i0, width):
+        """:meth:`_window_cells` for windows wider than a grid: cells off the grid are masked out."""
+        offs = np.arange(width)
+        ix = i0[:, 0, None, None] + offs  # (K, 1, W)
+        iy = i0[:, 1, None, None] + offs[:, None]  # (K, W, 1)
+        ny = self.shapes[idx, 0][:, None, None]
+        nx = self.shapes[idx, 1][:, None, None]
+        hit = np.zeros((len(idx), width, width), dtype=bool)
+        hit.flat[self._swept(idx, a, b, ix, iy)] = True
+        # bounds are tested on the (K, 1, W) and (K, W, 1) factors, before they broadcast to (K, W, W)
+        hit &= ((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))
+        row = self.offsets[idx][:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
+        flat = row + np.minimum(np.maximum(ix, 0), nx - 1)
+        k, _, _ = np.nonzero(hit)
+        return flat[hit], k
+
+    def _swept(self, idx, a, b, ix, iy):
+        """Flat indices into (K, W, W) of the cells (iy, ix) whose centre the capsules a-b cover."""
+        org = self.origins[idx]
+        cx = org[:, 0, None, None] + ix * self.res
+        cy = org[:, 1, None, None] + iy * self.res
+        dx, dy = point_segment_offset(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
+                                      b[:, 0, None, None], b[:, 1, None, None])
+        return _within(dx, dy, self.radius)
 
     def world_grid(self, b):
         """(coverable, covered) (ny, nx) masks of world ``b``."""
