@@ -132,3 +132,25 @@ def test_batch_physics_matches_its_pymunk_reference_twin_bit_for_bit():
             assert phys.contact[b] == twin.in_contact()
             contacts += phys.contact[b]
     assert contacts > 20  # the comparison covered contacts too
+
+
+def test_free_steps_with_fewer_solver_iterations_match_the_twin_bit_for_bit():
+    """Away from solids the solver runs FREE_ITERATIONS, not SOLVER_ITERATIONS: along abrupt
+    random commands (clamped ramps, reversals, tiny nudges) the poses equal the twin's,
+    which always runs SOLVER_ITERATIONS."""
+    from navbench.world.epuck import wheel_to_body
+    from navbench.world.physics import FREE_ITERATIONS, SOLVER_ITERATIONS, RobotSpace
+
+    assert FREE_ITERATIONS < SOLVER_ITERATIONS
+    world = scenario("empty_room")
+    phys = BatchPhysics([world], DT, DEFAULT_SUBSTEPS)
+    twin = RobotSpace(world, DT, DEFAULT_SUBSTEPS)
+    rng = np.random.default_rng(3)
+    free_steps = 0
+    for k in range(3000):
+        wheels = rng.uniform(-6.28, 6.28, size=(1, 2)) * rng.choice([0.001, 0.1, 1.0])
+        free_steps += phys._free[0]
+        phys.step(wheels)
+        twin.step(*(float(x) for x in wheel_to_body(wheels[0, 0], wheels[0, 1])))
+        assert tuple(phys.poses[0]) == twin.pose(), k
+    assert free_steps > 2500

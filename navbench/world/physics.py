@@ -22,6 +22,8 @@ COLLISION_SLOP = 0.0002  #: m, allowed overlap before contacts push back
 MAX_DRIVE_FORCE = 1.0  #: N, traction limit of the drive joint (0.6 g on 0.16 kg)
 MAX_DRIVE_TORQUE = 0.05  #: N m, limit of the yaw joint
 SOLVER_ITERATIONS = 20
+FREE_ITERATIONS = 3  #: solver iterations of a step with no solid in reach (the drive joints settle in 2)
+FREE_MARGIN = 0.01  #: m, a robot this far from every solid cannot touch one within a control step (moves <= 4 mm)
 ROBOT_CATEGORY = 0b10
 CONTACT_MARGIN = 0.005  #: m, contacts are looked up only for robots this close to a solid
 SOLIDS_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)  #: queries skip the robot
@@ -132,6 +134,9 @@ class BatchPhysics:
         self.poses = np.array([s.pose() for s in self.spaces], dtype=float).reshape(-1, 3)
         self.contact = np.zeros(len(worlds), dtype=bool)
         self._query_info = ffi.new("cpPointQueryInfo *")
+        self._iterations = [SOLVER_ITERATIONS] * len(worlds)
+        self._free = np.zeros(len(worlds), dtype=bool)  # no solid within BODY_RADIUS + FREE_MARGIN
+        self._free[:], _ = self._surroundings(np.arange(len(worlds)))
 
     def step(self, wheels, active=None):
         """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""
@@ -142,22 +147,26 @@ class BatchPhysics:
             return wheels
         vx, vy, yaw_rate = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
         self.poses[idx] = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), yaw_rate.tolist())
-        near = idx[self._near_solid(idx, BODY_RADIUS + CONTACT_MARGIN)]
+        self._free[idx], near = self._surroundings(idx)
         self.contact[idx] = False
-        for b in near.tolist():
+        for b in idx[near].tolist():
             self.contact[b] = self.spaces[b].in_contact()
         return wheels
 
-    def _near_solid(self, idx, reach):
-        """(K,) bool: the robot of world ``idx[k]`` has a solid within ``reach`` (m) of its centre.
+    def _surroundings(self, idx):
+        """(free (K,), near (K,)) bool for the robots of worlds ``idx``: no solid within
+        ``BODY_RADIUS + FREE_MARGIN`` of the centre; a solid within ``BODY_RADIUS + CONTACT_MARGIN``.
 
         One Chipmunk nearest-point query per robot, its own disc filtered out.
         """
         query, info, null = lib.cpSpacePointQueryNearest, self._query_info, ffi.NULL
-        near = []
+        free_reach, near_reach = BODY_RADIUS + FREE_MARGIN, BODY_RADIUS + CONTACT_MARGIN
+        free, near = [], []
         for b, x, y in zip(idx.tolist(), self.poses[idx, 0].tolist(), self.poses[idx, 1].tolist()):
-            near.append(query(self._c[b][0], (x, y), reach, SOLIDS_ONLY, info) != null)
-        return np.array(near, dtype=bool)
+            found = query(self._c[b][0], (x, y), free_reach, SOLIDS_ONLY, info) != null
+            free.append(not found)
+            near.append(found and info.distance < near_reach)  # as a query of reach near_reach finds it
+        return np.array(free, dtype=bool), np.array(near, dtype=bool)
 
     def _control_velocities(self, v, w, angle):
         """The control body's velocity (K,), (K,) m/s and yaw rate (K,) rad/s: the chord of each arc."""
@@ -168,13 +177,24 @@ class BatchPhysics:
         return chord * np.cos(mid), chord * np.sin(mid), w
 
     def _advance(self, idx, vx, vy, w):
-        """Run the sub-steps of worlds ``idx``; returns their poses (K, 3)."""
+        """Run the sub-steps of worlds ``idx``; returns their poses (K, 3).
+
+        A robot with no solid in reach meets no contact in this step, so its
+        solver has only the two drive joints, which settle within two
+        iterations (velocity-level, one dynamic body): it runs
+        :data:`FREE_ITERATIONS` instead of :data:`SOLVER_ITERATIONS`, with the
+        same result to the bit (a test checks it along random drives).
+        """
         set_w, set_v, space_step = lib.cpBodySetAngularVelocity, lib.cpBodySetVelocity, lib.cpSpaceStep
-        get_p, get_a = lib.cpBodyGetPosition, lib.cpBodyGetAngle
-        dt_sub, substeps = self.dt_sub, range(self.substeps)
+        get_p, get_a, set_iterations = lib.cpBodyGetPosition, lib.cpBodyGetAngle, lib.cpSpaceSetIterations
+        dt_sub, substeps, iterations = self.dt_sub, range(self.substeps), self._iterations
         out = []
-        for b, bvx, bvy, bw in zip(idx, vx, vy, w):
+        for b, free, bvx, bvy, bw in zip(idx, self._free[idx].tolist(), vx, vy, w):
             space, robot, control = self._c[b]
+            n = FREE_ITERATIONS if free else SOLVER_ITERATIONS
+            if iterations[b] != n:
+                set_iterations(space, n)
+                iterations[b] = n
             set_w(control, bw)
             set_v(control, (bvx, bvy))
             for _ in substeps:
