@@ -158,6 +158,7 @@ def kernel_times(name, batch, repeats=3, inner=50):
     from navbench.metrics.coverage import CoverageGrid
     from navbench.world import raycast
     from navbench.world import sensors as sensors_mod
+    from navbench.world.noise import normal, normal_at
 
     sim, controller, obs, poses = _recorded_states(name, batch)
     cfg = sim.config
@@ -167,6 +168,8 @@ def kernel_times(name, batch, repeats=3, inner=50):
     fan = raycast.FanCaster(geometry, cfg.lidar_beams, cfg.lidar_fov, cfg.lidar_range)
     wheels = controller.act(obs)
     noise = sim._noise(idx)
+    hits = np.flatnonzero(obs["lidar"] < cfg.lidar_range) if cfg.lidar else None  # the beams that draw noise
+    lidar_normals = normal(sim.streams.keys("lidar"), 0, cfg.lidar_beams) if cfg.lidar else None  # (B, n)
     coverage = CoverageGrid(sim.worlds)
     pairs = [(poses[k, :, :2], poses[k + 1, :, :2]) for k in range(len(poses) - 1)]
 
@@ -187,7 +190,13 @@ def kernel_times(name, batch, repeats=3, inner=50):
     def lidar(k):  # along the recorded run, so the caster gathers candidates as often as in a run
         p = poses[k % len(poses)]
         ranges = fan.cast(p[:, :2], p[:, 2])
-        sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise["lidar"], cfg.lidar_noise)
+        sensors_mod.lidar_ranges(ranges, cfg.lidar_range, lambda flat: lidar_normals.ravel()[flat], cfg.lidar_noise)
+
+    def rng(k):  # every sensor's noise of one step (lidar: the beams that hit in the recorded state)
+        if sim._normals is not None:
+            sim._normals.draw(k, idx)
+        if cfg.lidar:
+            normal_at(sim.streams.keys("lidar"), k, cfg.lidar_beams, hits)
 
     kernels = {
         "physics": lambda k: sim.physics.step(wheels if k % 2 else -wheels),  # back and forth: no drift
@@ -195,7 +204,7 @@ def kernel_times(name, batch, repeats=3, inner=50):
         **({"ground": ground} if cfg.ground else {}),
         "coverage": lambda k: coverage.update(*pairs[k % len(pairs)]),
         "controller": lambda k: controller.act(obs),
-        "rng": lambda k: sim._normals.draw(k, idx),  # every sensor's noise of one step
+        "rng": rng,
     }
     if cfg.lidar:
         kernels["lidar"] = lidar

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from navbench import World, random_world
-from navbench.world import noise
+from navbench.world import noise, sensors
 from navbench.world.epuck import BODY_RADIUS, IR_POSES
 from navbench.world.geometry import arena_walls
 from navbench.world.scenarios import scenario
@@ -181,3 +181,22 @@ def test_one_noise_pass_gives_each_streams_own_numbers():
         got = block.draw(step, idx)
         for name, n in sizes.items():
             assert np.array_equal(got[name], noise.normal(keys[name][idx], step, n))
+
+
+def test_noise_of_some_entries_is_their_share_of_the_whole_block():
+    """normal_at draws only the entries asked for (the lidar beams that hit), the same to the bit."""
+    keys = np.array([noise.stream_key("w", s, 0, "lidar") for s in range(6)])
+    rng = np.random.default_rng(2)
+    for step in (0, 5, 2**40):
+        flat = np.flatnonzero(rng.random(6 * 180) < 0.4)
+        assert np.array_equal(noise.normal_at(keys, step, 180, flat), noise.normal(keys, step, 180).ravel()[flat])
+
+
+def test_lidar_noise_touches_only_beams_that_hit():
+    ranges = np.array([[0.3, 1.5, 1.2, 1.5], [1.5, 0.0, 1.49, 1.5]])
+    z = np.random.default_rng(0).normal(size=ranges.shape)
+    got = sensors.lidar_ranges(ranges, 1.5, z, 0.01)
+    hit = ranges < 1.5
+    assert np.all(got[~hit] == 1.5)
+    np.testing.assert_allclose(got[hit], np.clip(ranges[hit] + 0.015 * z[hit], 0.0, 1.5))
+    assert np.array_equal(sensors.lidar_ranges(ranges, 1.5, lambda flat: z.ravel()[flat], 0.01), got)

@@ -60,6 +60,26 @@ def normal(keys, step, n):
     return np.sqrt(-2.0 * np.log(u[:, :n])) * np.cos(2.0 * np.pi * u[:, n:])
 
 
+def normal_at(keys, step, n, flat):
+    """``normal(keys, step, n).ravel()[flat]`` without drawing the other entries: (H,) standard normals.
+
+    keys: (B,) uint64; flat: (H,) int indices into the (B, n) block. Every
+    number is a pure function of (key, step, index), so these are the same to the bit.
+    """
+    rows = flat // n
+    first = np.uint64(step) * np.uint64(2 * n) + (flat - rows * n).astype(np.uint64)
+    u = _uniform_bits(np.concatenate([keys[rows]] * 2), np.concatenate([first, first + np.uint64(n)]))
+    h = len(flat)
+    r = np.log(u[:h])
+    r *= -2.0
+    np.sqrt(r, out=r)
+    c = u[h:]
+    c *= 2.0 * np.pi
+    np.cos(c, out=c)
+    r *= c
+    return r
+
+
 class Streams:
     """Named noise streams of a batch: ``streams.normal("ir", step, 8) -> (B, 8)``.
 

@@ -346,41 +346,38 @@ class FanCaster:
         self._interval = None
 
     def cast(self, origins, headings):
+        """Ranges (B, n_beams) m of the fans at ``origins`` (B, 2) m with ``headings`` (B,) rad."""
         self._gather(origins)
-        n_worlds, n_beams, g = len(origins), self.n_beams, self.geometry
+        n_worlds, n_beams = len(origins), self.n_beams
         out = np.full(n_worlds * n_beams, self.max_range)
-        seg_idx, circ_idx, interval = self._segs, self._circs, self._interval
+        w, s, wc, c = self._w, self._s, self._wc, self._c
 
         # Segments: the arc between the two endpoints' bearings (< pi wide).
-        w = g.segment_world[seg_idx]
-        s = g.segments[seg_idx]
         ox, oy, hd = origins[w, 0], origins[w, 1], headings[w]
         a0 = np.arctan2(s[:, 1] - oy, s[:, 0] - ox) - hd
         delta = wrap_angle(np.arctan2(s[:, 3] - oy, s[:, 2] - ox) - hd - a0)
         seg_lo = np.where(delta < 0.0, a0 + delta, a0)
 
         # Circles: centre bearing +- asin(r / d); the whole fan if the origin is inside.
-        wc = g.circle_world[circ_idx]
-        c = g.circles[circ_idx]
         cx, cy = c[:, 0] - origins[wc, 0], c[:, 1] - origins[wc, 1]
         dist = np.hypot(cx, cy)
         half = np.where(dist > c[:, 2], np.arcsin(np.minimum(c[:, 2] / np.maximum(dist, 1e-300), 1.0)), np.pi)
 
         # One expansion for both kinds, intervals ordered so that segments' pairs come first.
-        n_segs, n_prims = len(seg_idx), len(seg_idx) + len(circ_idx)
         starts, counts = _arc_to_beams(np.concatenate([seg_lo, np.arctan2(cy, cx) - headings[wc] - half]),
                                        np.concatenate([np.abs(delta), 2.0 * half]), n_beams, self.fov)
-        starts, counts = starts[interval], counts[interval]
-        owner, beam = _expand(starts, counts)
-        owner = interval[owner] % n_prims
-        ray = np.concatenate([w, wc])[owner] * n_beams + beam
+        starts, counts = starts[self._interval], counts[self._interval]
+        pair_interval, beam = _expand(starts, counts)
+        owner = self._interval_primitive[pair_interval]
+        ray = self._interval_ray[pair_interval] + beam
         theta = headings[:, None] + self.angles  # (B, n_beams) world-frame beam angles
         dx, dy = np.cos(theta).ravel()[ray], np.sin(theta).ravel()[ray]
+        n_segs = len(s)
         split = int(counts[: 2 * n_segs].sum())
         t = np.empty(len(owner))
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            t[:split] = _fan_segments(s, ox, oy, owner[:split], dx[:split], dy[:split])
-            t[split:] = _fan_circles(c, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
+            t[:split] = _fan_segments(self._edges, s, ox, oy, owner[:split], dx[:split], dy[:split])
+            t[split:] = _fan_circles(self._r2, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
         np.minimum.at(out, ray, t)
         return out.reshape(n_worlds, n_beams)
 
@@ -396,17 +393,25 @@ class FanCaster:
             segs = np.concatenate([self._segs[~moved[g.segment_world[self._segs]]], segs])
             circs = np.concatenate([self._circs[~moved[g.circle_world[self._circs]]], circs])
         self._segs, self._circs = segs, circs
+        # what stays the same until the next gathering: the primitives, their worlds, constant terms
+        self._w, self._s = g.segment_world[segs], g.segments[segs]
+        self._wc, self._c = g.circle_world[circs], g.circles[circs]
+        self._edges = (self._s[:, 2] - self._s[:, 0], self._s[:, 3] - self._s[:, 1])  # ex, ey
+        self._r2 = self._c[:, 2] * self._c[:, 2]
         n_segs, n_prims = len(segs), len(segs) + len(circs)
         seg_rows, circ_rows = np.arange(n_segs), np.arange(n_segs, n_prims)  # each arc's two intervals
         self._interval = np.concatenate([seg_rows, seg_rows + n_prims, circ_rows, circ_rows + n_prims])
+        self._interval_primitive = self._interval % n_prims if n_prims else self._interval
+        self._interval_ray = (np.concatenate([self._w, self._wc]) * self.n_beams)[self._interval_primitive]
 
 
-def _fan_segments(s, ox, oy, owner, dx, dy):
+def _fan_segments(edges, s, ox, oy, owner, dx, dy):
     """:func:`ray_segment_distance` with the per-segment terms hoisted (same operations, same order).
 
-    Call under ``np.errstate(divide="ignore", invalid="ignore", over="ignore")``.
+    edges: (ex, ey) = (b - a) of the segments ``s``. Call under
+    ``np.errstate(divide="ignore", invalid="ignore", over="ignore")``.
     """
-    ex, ey = s[:, 2] - s[:, 0], s[:, 3] - s[:, 1]
+    ex, ey = edges
     wx, wy = s[:, 0] - ox, s[:, 1] - oy
     cross = wx * ey - wy * ex
     ex, ey, wx, wy, cross = ex[owner], ey[owner], wx[owner], wy[owner], cross[owner]
@@ -417,10 +422,10 @@ def _fan_segments(s, ox, oy, owner, dx, dy):
     return np.where((t >= 0.0) & (u >= 0.0) & (u <= 1.0), t, np.inf)
 
 
-def _fan_circles(c, cx, cy, owner, dx, dy):
-    """:func:`ray_circle_distance` with the per-circle terms hoisted (cx, cy: centre minus origin)."""
+def _fan_circles(r2, cx, cy, owner, dx, dy):
+    """:func:`ray_circle_distance` with the per-circle terms hoisted (cx, cy: centre minus origin; r2: r * r)."""
     wx, wy = -cx, -cy
-    power = wx * wx + wy * wy - c[:, 2] * c[:, 2]
+    power = wx * wx + wy * wy - r2
     wx, wy, power = wx[owner], wy[owner], power[owner]
     b = dx * wx + dy * wy
     disc = b * b - power

@@ -129,18 +129,23 @@ def ground_values(reflectance, noise=None):
 
 
 def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):
-    """Noisy lidar ranges: in-range beams get N(0, sigma * max_range), clipped to [0, max_range].
+    """Noisy lidar ranges (B, n): in-range beams get N(0, sigma * max_range), clipped to [0, max_range].
 
     Beams that hit nothing return exactly ``max_range`` (Webots returns inf).
+    ``noise``: standard normals (B, n), or a callable that takes the flat
+    indices (H,) of the beams that hit and returns their normals (H,).
     """
     if noise is None or sigma == 0.0:
         return ranges
-    hit = ranges < max_range
-    noisy = np.multiply(noise, sigma * max_range)
-    np.add(ranges, noisy, out=noisy)
+    flat = np.flatnonzero(ranges < max_range)
+    z = noise(flat) if callable(noise) else noise.ravel()[flat]
+    noisy = np.multiply(z, sigma * max_range)
+    np.add(ranges.ravel()[flat], noisy, out=noisy)
     np.maximum(noisy, 0.0, out=noisy)
     np.minimum(noisy, max_range, out=noisy)
-    return np.where(hit, noisy, max_range)
+    out = np.full(ranges.size, float(max_range))
+    out[flat] = noisy
+    return out.reshape(ranges.shape)
 
 
 class Odometry:

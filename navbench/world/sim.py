@@ -28,7 +28,7 @@ import numpy as np
 
 from navbench.world import epuck, raycast
 from navbench.world import sensors as sensors_mod
-from navbench.world.noise import NormalBlock, Streams
+from navbench.world.noise import NormalBlock, Streams, normal_at
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
@@ -71,7 +71,7 @@ class Simulation:
         self._subsets = {}
         widths = {"ir": 8, "ground": 3, "lidar": sensors.lidar_beams}
         self._last = {k: np.zeros((self.n_worlds, n)) for k, n in widths.items() if getattr(sensors, k)}
-        sizes = {k: widths[k] for k in self._last}
+        sizes = {k: widths[k] for k in self._last if k != "lidar"}  # lidar noise: only beams that hit
         self._normals = NormalBlock({k: self.streams.keys(k) for k in sizes}, sizes) if sizes else None
 
     @property
@@ -84,10 +84,19 @@ class Simulation:
         return self.step_count * self.dt
 
     def _noise(self, idx):
-        """Standard normals {sensor: (K, n)} of this step for robots ``idx``; {} with noise off."""
-        if not self.config.noise or self._normals is None:
+        """Standard normals of this step for robots ``idx``; {} with noise off.
+
+        {"ir": (K, 8), "ground": (K, 3)} as computed, and "lidar": a function of
+        the flat indices (H,) of the beams that hit, returning their normals (H,)
+        (the other beams return the range unchanged, so their numbers are not drawn).
+        """
+        if not self.config.noise:
             return {}
-        return self._normals.draw(self.step_count, idx)
+        noise = self._normals.draw(self.step_count, idx) if self._normals is not None else {}
+        if self.config.lidar:
+            keys, step, n = self.streams.keys("lidar")[idx], self.step_count, self.config.lidar_beams
+            noise["lidar"] = lambda flat: normal_at(keys, step, n, flat)
+        return noise
 
     def _subset(self, idx):
         """Geometry, floor lines and lidar caster of the worlds ``idx`` (cached: the active set changes rarely)."""
