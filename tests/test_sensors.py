@@ -200,3 +200,19 @@ def test_lidar_noise_touches_only_beams_that_hit():
     assert np.all(got[~hit] == 1.5)
     np.testing.assert_allclose(got[hit], np.clip(ranges[hit] + 0.015 * z[hit], 0.0, 1.5))
     assert np.array_equal(sensors.lidar_ranges(ranges, 1.5, lambda flat: z.ravel()[flat], 0.01), got)
+
+
+def test_an_observation_handed_out_never_changes_afterwards():
+    """Readings are handed out without copies, so the engine must never write into them later
+    (full steps, partial steps with finished worlds, both)."""
+    worlds = [random_world(s, size=(2.0, 2.0), clutter=0.2) for s in range(3)]
+    sim = Simulation(worlds, seeds=[1, 2, 3], sensors=SensorConfig(ir=True, ground=True, lidar=True))
+    wheels = np.array([[3.0, 6.0], [6.0, 3.0], [5.0, 5.0]])
+    kept = []
+    for k in range(12):
+        active = None if k < 4 else np.array([True, k % 2 == 0, k < 8])
+        obs = sim.step(wheels, active)
+        kept.append((obs, {key: np.copy(v) for key, v in obs.items()}))
+    for obs, snapshot in kept:
+        for key, value in snapshot.items():
+            np.testing.assert_array_equal(obs[key], value, err_msg=key)

@@ -17,6 +17,7 @@ from shapely.geometry import Point, Polygon, box
 from navbench.world.epuck import BODY_RADIUS
 from navbench.world.raycast import point_segment_offset
 
+BLOCKED, UNCOVERED, COVERED = 0, 1, 2  #: cell states of :class:`CoverageGrid`
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 
 
@@ -121,8 +122,8 @@ class CoverageGrid:
         self.origins = np.array(origins, dtype=float).reshape(-1, 2)
         sizes = self.shapes.prod(axis=1)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-        self.coverable = np.concatenate(masks) if masks else np.zeros(0, bool)
-        self.covered = np.zeros_like(self.coverable)
+        # one byte per cell, so a step reads one array: BLOCKED, UNCOVERED (coverable) or COVERED
+        self.state = np.concatenate(masks).astype(np.uint8) if masks else np.zeros(0, np.uint8)
         self.total = np.array([m.sum() for m in masks], dtype=np.int64)
         self.count = np.zeros(len(masks), dtype=np.int64)
         self._narrowest = int(self.shapes.min()) if len(masks) else 0  # cells, the smallest grid side
@@ -145,8 +146,8 @@ class CoverageGrid:
             cells, k = self._window_cells(idx, a, b, i0, width)
         else:
             cells, k = self._masked_cells(idx, a, b, i0, width)
-        new = self.coverable[cells] & ~self.covered[cells]
-        self.covered[cells[new]] = True
+        new = self.state[cells] == UNCOVERED
+        self.state[cells[new]] = COVERED
         self.count[idx] += np.bincount(k[new], minlength=len(idx))
 
     def _window_cells(self, idx, a, b, i0, width):
@@ -191,5 +192,5 @@ class CoverageGrid:
     def world_grid(self, b):
         """(coverable, covered) (ny, nx) masks of world ``b``."""
         ny, nx = self.shapes[b]
-        sl = slice(self.offsets[b], self.offsets[b] + ny * nx)
-        return self.coverable[sl].reshape(ny, nx), self.covered[sl].reshape(ny, nx)
+        state = self.state[self.offsets[b] : self.offsets[b] + ny * nx].reshape(ny, nx)
+        return state != BLOCKED, state == COVERED
