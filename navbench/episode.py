@@ -133,6 +133,7 @@ def _run_batch(items, config, dt):
     goals = np.array([w.goal if w.goal is not None else (np.nan, np.nan) for w in worlds], dtype=float)
     starts = np.array([w.start for w in worlds], dtype=float)
     is_goal_task = np.array([it[3] == "goal" for it in items])
+    any_goal_task = bool(is_goal_task.any())
     groups = _groups(items)
     obs = _extend(sim.observe(), sim, starts, goals)
     controller_rng = Streams((w.hash, w.params.get("seed"), ep.seed) for w, ep in zip(worlds, episodes))
@@ -166,7 +167,10 @@ def _run_batch(items, config, dt):
         newly = active[:, None] & np.isnan(t_cov) & (frac[:, None] >= thresholds - 1e-12)
         t_cov[newly] = t
         recorder.sample(k, obs["pose"], frac, active)
-        done = active & ((k >= steps) | (is_goal_task & (motion.at_goal(obs["pose"]) | failed)))
+        ended = k >= steps
+        if any_goal_task:
+            ended |= is_goal_task & (motion.at_goal(obs["pose"]) | failed)
+        done = active & ended
         end_step[done] = k
         recorder.finish(done, k, obs["pose"], frac)
         active &= ~done

@@ -22,6 +22,7 @@ class MotionMetrics:
         self.in_contact = np.zeros(n, dtype=bool)
         self.time_to_goal = np.full(n, np.nan)
         self.turning = np.zeros(n)
+        self._any_goal = bool(np.isfinite(self.goals).all(axis=1).any())  # else no goal check is needed
         self._check_goal(poses, 0.0, np.ones(n, dtype=bool))
 
     def at_goal(self, poses):
@@ -30,14 +31,17 @@ class MotionMetrics:
         return d <= self.tolerance  # NaN goals compare False
 
     def _check_goal(self, poses, t, active):
+        if not self._any_goal:
+            return
         reached = active & self.at_goal(poses) & np.isnan(self.time_to_goal)
         self.time_to_goal[reached] = t
 
     def update(self, old, new, contact, t, active):
         """Account one control step ending at time ``t`` (s) for ``active`` robots."""
-        step = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1])
+        delta = new - old  # (B, 3)
+        step = np.hypot(delta[:, 0], delta[:, 1])
         self.path_length += np.where(active, step, 0.0)
-        self.turning += np.where(active, np.abs(new[:, 2] - old[:, 2]), 0.0)
+        self.turning += np.where(active, np.abs(delta[:, 2]), 0.0)
         touching = contact & active
         self.contact_time += np.where(touching, self.dt, 0.0)
         for b in np.flatnonzero(touching & ~self.in_contact):

@@ -165,9 +165,10 @@ class Odometry:
 
     def update(self, old_poses, new_poses, slip=None):
         """Advance with the true poses before and after a step; ``slip``: (B, 2) relative noise."""
-        dtheta = raycast.wrap_angle(new_poses[:, 2] - old_poses[:, 2])
+        delta = new_poses - old_poses  # (B, 3)
+        dtheta = raycast.wrap_angle(delta[:, 2])
         mid = old_poses[:, 2] + 0.5 * dtheta
-        ds = (new_poses[:, 0] - old_poses[:, 0]) * np.cos(mid) + (new_poses[:, 1] - old_poses[:, 1]) * np.sin(mid)
+        ds = delta[:, 0] * np.cos(mid) + delta[:, 1] * np.sin(mid)
         half = 0.5 * epuck.AXLE_LENGTH * dtheta
         wheel = np.empty((len(ds), 2))
         wheel[:, 0], wheel[:, 1] = ds - half, ds + half
@@ -175,9 +176,10 @@ class Odometry:
         if slip is not None:
             wheel = wheel * (1.0 + slip)
         self.angles += wheel
-        readings = self.angles.copy()
         if self.resolution > 0:
             readings = np.round(self.angles / self.resolution) * self.resolution
+        else:
+            readings = self.angles.copy()
         inc = readings - self.readings
         self.readings = readings
         ds_o = 0.5 * epuck.WHEEL_RADIUS * (inc[:, 0] + inc[:, 1])
