@@ -135,8 +135,8 @@ class BatchPhysics:
         self.contact = np.zeros(len(worlds), dtype=bool)
         self._query_info = ffi.new("cpPointQueryInfo *")
         self._iterations = [SOLVER_ITERATIONS] * len(worlds)
-        self._free = np.zeros(len(worlds), dtype=bool)  # no solid within BODY_RADIUS + FREE_MARGIN
-        self._free[:], _ = self._surroundings(np.arange(len(worlds)))
+        self._free = np.array([self._surroundings(b, *self.poses[b, :2].tolist())[0] for b in range(len(worlds))],
+                              dtype=bool).reshape(-1)  # no solid within BODY_RADIUS + FREE_MARGIN
 
     def step(self, wheels, active=None):
         """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""
@@ -146,27 +146,25 @@ class BatchPhysics:
         if len(idx) == 0:
             return wheels
         vx, vy, yaw_rate = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
-        self.poses[idx] = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), yaw_rate.tolist())
-        self._free[idx], near = self._surroundings(idx)
+        poses, free, near = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), yaw_rate.tolist())
+        self.poses[idx] = poses
+        self._free[idx] = free
         self.contact[idx] = False
-        for b in idx[near].tolist():
+        for b in idx[np.array(near, dtype=bool)].tolist():
             self.contact[b] = self.spaces[b].in_contact()
         return wheels
 
-    def _surroundings(self, idx):
-        """(free (K,), near (K,)) bool for the robots of worlds ``idx``: no solid within
-        ``BODY_RADIUS + FREE_MARGIN`` of the centre; a solid within ``BODY_RADIUS + CONTACT_MARGIN``.
+    def _surroundings(self, b, x, y):
+        """(free, near) for the robot of world ``b`` at (x, y) m: no solid within
+        ``BODY_RADIUS + FREE_MARGIN`` of its centre; a solid within ``BODY_RADIUS + CONTACT_MARGIN``.
 
-        One Chipmunk nearest-point query per robot, its own disc filtered out.
+        One Chipmunk nearest-point query, the robot's own disc filtered out.
         """
-        query, info, null = lib.cpSpacePointQueryNearest, self._query_info, ffi.NULL
-        free_reach, near_reach = BODY_RADIUS + FREE_MARGIN, BODY_RADIUS + CONTACT_MARGIN
-        free, near = [], []
-        for b, x, y in zip(idx.tolist(), self.poses[idx, 0].tolist(), self.poses[idx, 1].tolist()):
-            found = query(self._c[b][0], (x, y), free_reach, SOLIDS_ONLY, info) != null
-            free.append(not found)
-            near.append(found and info.distance < near_reach)  # as a query of reach near_reach finds it
-        return np.array(free, dtype=bool), np.array(near, dtype=bool)
+        info = self._query_info
+        found = lib.cpSpacePointQueryNearest(self._c[b][0], (x, y), BODY_RADIUS + FREE_MARGIN, SOLIDS_ONLY, info)
+        if found == ffi.NULL:
+            return True, False
+        return False, info.distance < BODY_RADIUS + CONTACT_MARGIN  # as a query of that reach finds it
 
     def _control_velocities(self, v, w, angle):
         """The control body's velocity (K,), (K,) m/s and yaw rate (K,) rad/s: the chord of each arc."""
@@ -177,7 +175,8 @@ class BatchPhysics:
         return chord * np.cos(mid), chord * np.sin(mid), w
 
     def _advance(self, idx, vx, vy, w):
-        """Run the sub-steps of worlds ``idx``; returns their poses (K, 3).
+        """Run the sub-steps of worlds ``idx``; returns their poses (K, 3) and, after the
+        step, whether each robot is free and near (see :meth:`_surroundings`), as lists.
 
         A robot with no solid in reach meets no contact in this step, so its
         solver has only the two drive joints, which settle within two
@@ -187,11 +186,12 @@ class BatchPhysics:
         """
         set_w, set_v, space_step = lib.cpBodySetAngularVelocity, lib.cpBodySetVelocity, lib.cpSpaceStep
         get_p, get_a, set_iterations = lib.cpBodyGetPosition, lib.cpBodyGetAngle, lib.cpSpaceSetIterations
-        dt_sub, substeps, iterations = self.dt_sub, range(self.substeps), self._iterations
-        out = []
-        for b, free, bvx, bvy, bw in zip(idx, self._free[idx].tolist(), vx, vy, w):
+        surroundings, iterations = self._surroundings, self._iterations
+        dt_sub, substeps = self.dt_sub, range(self.substeps)
+        poses, free, near = [], [], []
+        for b, was_free, bvx, bvy, bw in zip(idx, self._free[idx].tolist(), vx, vy, w):
             space, robot, control = self._c[b]
-            n = FREE_ITERATIONS if free else SOLVER_ITERATIONS
+            n = FREE_ITERATIONS if was_free else SOLVER_ITERATIONS
             if iterations[b] != n:
                 set_iterations(space, n)
                 iterations[b] = n
@@ -200,5 +200,9 @@ class BatchPhysics:
             for _ in substeps:
                 space_step(space, dt_sub)
             p = get_p(robot)
-            out.append((p.x, p.y, get_a(robot)))
-        return out
+            x, y = p.x, p.y
+            poses.append((x, y, get_a(robot)))
+            is_free, is_near = surroundings(b, x, y)
+            free.append(is_free)
+            near.append(is_near)
+        return poses, free, near
