@@ -134,23 +134,44 @@ def test_batch_physics_matches_its_pymunk_reference_twin_bit_for_bit():
     assert contacts > 20  # the comparison covered contacts too
 
 
-def test_free_steps_with_fewer_solver_iterations_match_the_twin_bit_for_bit():
-    """Away from solids the solver runs FREE_ITERATIONS, not SOLVER_ITERATIONS: along abrupt
-    random commands (clamped ramps, reversals, tiny nudges) the poses equal the twin's,
-    which always runs SOLVER_ITERATIONS."""
+@pytest.mark.parametrize("seed, dt", [(3, DT), (4, DT), (7, DT), (1, 0.25)])
+def test_free_steps_with_fewer_solver_iterations_match_the_twin_bit_for_bit(seed, dt):
+    """Away from solids, with the drive joints below their limits, the solver runs
+    FREE_ITERATIONS, not SOLVER_ITERATIONS: along abrupt random commands (full reversals
+    that saturate the joints, stops, tiny nudges; also a long control step, which lets the
+    robot reach a wall) the poses equal the twin's, which always runs SOLVER_ITERATIONS."""
     from navbench.world.epuck import wheel_to_body
     from navbench.world.physics import FREE_ITERATIONS, SOLVER_ITERATIONS, RobotSpace
 
     assert FREE_ITERATIONS < SOLVER_ITERATIONS
     world = scenario("empty_room")
-    phys = BatchPhysics([world], DT, DEFAULT_SUBSTEPS)
-    twin = RobotSpace(world, DT, DEFAULT_SUBSTEPS)
-    rng = np.random.default_rng(3)
-    free_steps = 0
-    for k in range(3000):
-        wheels = rng.uniform(-6.28, 6.28, size=(1, 2)) * rng.choice([0.001, 0.1, 1.0])
-        free_steps += phys._free[0]
+    phys = BatchPhysics([world], dt, DEFAULT_SUBSTEPS)
+    twin = RobotSpace(world, dt, DEFAULT_SUBSTEPS)
+    rng = np.random.default_rng(seed)
+    fewer = 0
+    for k in range(2500 if dt == DT else 600):
+        wheels = rng.choice([-6.28, 6.28, 0.0, 3.1], size=(1, 2)) * rng.choice([1.0, 1.0, 0.5, 1e-3])
         phys.step(wheels)
+        fewer += phys._iterations[0] == FREE_ITERATIONS
         twin.step(*(float(x) for x in wheel_to_body(wheels[0, 0], wheels[0, 1])))
         assert tuple(phys.poses[0]) == twin.pose(), k
-    assert free_steps > 2500
+    assert fewer > 100  # the shortcut really ran
+
+
+@pytest.mark.parametrize("dt", [DT, 0.5])
+def test_free_steps_end_before_any_wall_whatever_the_control_step(dt):
+    """Driving straight at a wall with a long control step (6 cm per step at dt 0.5): the
+    shortcut must stop before the step that reaches the wall, so poses stay the twin's."""
+    from navbench.world.epuck import wheel_to_body
+    from navbench.world.physics import RobotSpace
+
+    world = scenario("empty_room")
+    phys, twin = BatchPhysics([world], dt, DEFAULT_SUBSTEPS), RobotSpace(world, dt, DEFAULT_SUBSTEPS)
+    v, w = (float(x) for x in wheel_to_body(6.28, 6.28))
+    contacts = 0
+    for k in range(int(4.0 / dt) + int(25 / dt)):  # 2.5 m to the wall at 0.1256 m/s, then pressing on
+        phys.step(np.array([[6.28, 6.28]]))
+        twin.step(v, w)
+        assert tuple(phys.poses[0]) == twin.pose(), k
+        contacts += phys.contact[0]
+    assert contacts > 0

@@ -203,8 +203,8 @@ def test_lidar_noise_touches_only_beams_that_hit():
 
 
 def test_an_observation_handed_out_never_changes_afterwards():
-    """Readings are handed out without copies, so the engine must never write into them later
-    (full steps, partial steps with finished worlds, both)."""
+    """The engine never writes into an observation it has handed out (full steps, partial
+    steps with finished worlds, both), and what a caller does to one never reaches the engine."""
     worlds = [random_world(s, size=(2.0, 2.0), clutter=0.2) for s in range(3)]
     sim = Simulation(worlds, seeds=[1, 2, 3], sensors=SensorConfig(ir=True, ground=True, lidar=True))
     wheels = np.array([[3.0, 6.0], [6.0, 3.0], [5.0, 5.0]])
@@ -216,3 +216,14 @@ def test_an_observation_handed_out_never_changes_afterwards():
     for obs, snapshot in kept:
         for key, value in snapshot.items():
             np.testing.assert_array_equal(obs[key], value, err_msg=key)
+    twin = Simulation(worlds, seeds=[1, 2, 3], sensors=SensorConfig(ir=True, ground=True, lidar=True))
+    for k in range(12):
+        active = None if k < 4 else np.array([True, k % 2 == 0, k < 8])
+        obs = twin.step(wheels, active)
+        for key, value in obs.items():
+            if isinstance(value, np.ndarray):
+                value[...] = 0  # a careless controller
+        np.testing.assert_array_equal(twin.physics.poses, kept[k][0]["pose"])
+    np.testing.assert_array_equal(twin.observe()["lidar"], sim.observe()["lidar"])
+    for key in ("encoders", "odometry", "ir", "ground"):
+        np.testing.assert_array_equal(twin.observe()[key], sim.observe()[key], err_msg=key)

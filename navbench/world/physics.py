@@ -15,15 +15,15 @@ import pymunk
 import shapely
 from pymunk._chipmunk import ffi, lib
 
-from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, wheel_to_body
+from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, WHEEL_RADIUS, wheel_to_body
 from navbench.world.geometry import _polygon_parts
 
 COLLISION_SLOP = 0.0002  #: m, allowed overlap before contacts push back
 MAX_DRIVE_FORCE = 1.0  #: N, traction limit of the drive joint (0.6 g on 0.16 kg)
 MAX_DRIVE_TORQUE = 0.05  #: N m, limit of the yaw joint
 SOLVER_ITERATIONS = 20
-FREE_ITERATIONS = 3  #: solver iterations of a step with no solid in reach (the drive joints settle in 2)
-FREE_MARGIN = 0.01  #: m, a robot this far from every solid cannot touch one within a control step (moves <= 4 mm)
+FREE_ITERATIONS = 3  #: solver iterations of a free step (see BatchPhysics._advance)
+FREE_MARGIN = 0.005  #: m, clearance beyond twice the top speed times the control step for a step to count as free
 ROBOT_CATEGORY = 0b10
 CONTACT_MARGIN = 0.005  #: m, contacts are looked up only for robots this close to a solid
 SOLIDS_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)  #: queries skip the robot
@@ -135,6 +135,12 @@ class BatchPhysics:
         self.contact = np.zeros(len(worlds), dtype=bool)
         self._query_info = ffi.new("cpPointQueryInfo *")
         self._iterations = [SOLVER_ITERATIONS] * len(worlds)
+        # a robot farther than this from every solid cannot touch one within a control step
+        self._free_reach = BODY_RADIUS + 2.0 * WHEEL_RADIUS * MAX_WHEEL_SPEED * self.dt + FREE_MARGIN
+        # the largest velocity changes the drive joints give in one sub-step, a hair under their limits
+        inertia = pymunk.moment_for_circle(BODY_MASS, 0, BODY_RADIUS)
+        self._gentle_dv2 = (MAX_DRIVE_FORCE * self.dt_sub / BODY_MASS * (1.0 - 1e-6)) ** 2
+        self._gentle_dw = MAX_DRIVE_TORQUE * self.dt_sub / inertia * (1.0 - 1e-6)
         self._free = np.array([self._surroundings(b, *self.poses[b, :2].tolist())[0] for b in range(len(worlds))],
                               dtype=bool).reshape(-1)  # no solid within BODY_RADIUS + FREE_MARGIN
 
@@ -155,13 +161,13 @@ class BatchPhysics:
         return wheels
 
     def _surroundings(self, b, x, y):
-        """(free, near) for the robot of world ``b`` at (x, y) m: no solid within
-        ``BODY_RADIUS + FREE_MARGIN`` of its centre; a solid within ``BODY_RADIUS + CONTACT_MARGIN``.
+        """(free, near) for the robot of world ``b`` at (x, y) m: no solid close enough to
+        touch within a control step; a solid within ``BODY_RADIUS + CONTACT_MARGIN`` of its centre.
 
         One Chipmunk nearest-point query, the robot's own disc filtered out.
         """
         info = self._query_info
-        found = lib.cpSpacePointQueryNearest(self._c[b][0], (x, y), BODY_RADIUS + FREE_MARGIN, SOLIDS_ONLY, info)
+        found = lib.cpSpacePointQueryNearest(self._c[b][0], (x, y), self._free_reach, SOLIDS_ONLY, info)
         if found == ffi.NULL:
             return True, False
         return False, info.distance < BODY_RADIUS + CONTACT_MARGIN  # as a query of that reach finds it
@@ -178,20 +184,30 @@ class BatchPhysics:
         """Run the sub-steps of worlds ``idx``; returns their poses (K, 3) and, after the
         step, whether each robot is free and near (see :meth:`_surroundings`), as lists.
 
-        A robot with no solid in reach meets no contact in this step, so its
-        solver has only the two drive joints, which settle within two
-        iterations (velocity-level, one dynamic body): it runs
+        A free robot meets no contact in this step, so its solver holds only
+        the two drive joints. If they also stay below their force limits (the
+        commanded change of velocity fits in one sub-step), each sub-step's
+        joint impulse settles within two iterations: the step runs
         :data:`FREE_ITERATIONS` instead of :data:`SOLVER_ITERATIONS`, with the
-        same result to the bit (a test checks it along random drives).
+        same result to the bit (a test checks it along abrupt random drives). A
+        joint at its limit is rescaled to it in every iteration, and its last
+        bits need not settle, so such steps keep the full count.
         """
         set_w, set_v, space_step = lib.cpBodySetAngularVelocity, lib.cpBodySetVelocity, lib.cpSpaceStep
         get_p, get_a, set_iterations = lib.cpBodyGetPosition, lib.cpBodyGetAngle, lib.cpSpaceSetIterations
+        get_v, get_w = lib.cpBodyGetVelocity, lib.cpBodyGetAngularVelocity
         surroundings, iterations = self._surroundings, self._iterations
         dt_sub, substeps = self.dt_sub, range(self.substeps)
+        gentle_dv2, gentle_dw = self._gentle_dv2, self._gentle_dw
         poses, free, near = [], [], []
         for b, was_free, bvx, bvy, bw in zip(idx, self._free[idx].tolist(), vx, vy, w):
             space, robot, control = self._c[b]
-            n = FREE_ITERATIONS if was_free else SOLVER_ITERATIONS
+            n = SOLVER_ITERATIONS
+            if was_free:
+                rv = get_v(robot)
+                dvx, dvy = bvx - rv.x, bvy - rv.y
+                if dvx * dvx + dvy * dvy <= gentle_dv2 and abs(bw - get_w(robot)) <= gentle_dw:
+                    n = FREE_ITERATIONS
             if iterations[b] != n:
                 set_iterations(space, n)
                 iterations[b] = n

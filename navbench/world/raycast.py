@@ -332,9 +332,11 @@ class FanCaster:
 
     Candidates are the primitives within ``max_range + slack`` (m) of where
     each robot stood when its list was last gathered; a robot's list is
-    gathered again once it has moved more than ``slack`` from there. So they
-    always include every primitive within range (the extra ones lie beyond
-    it and never shorten a beam), and most steps skip the scan.
+    gathered again once it has moved more than ``slack / 2`` from there. So
+    they always include every primitive within range, with ``slack / 2`` to
+    spare for rounding; the extra ones lie beyond the range and do not
+    shorten a beam (unless one lies within rounding of ``max_range``). Most
+    steps skip the scan.
     """
 
     def __init__(self, geometry, n_beams, fov, max_range, slack=0.05):
@@ -342,8 +344,7 @@ class FanCaster:
         self.n_beams, self.fov, self.max_range, self.slack = int(n_beams), float(fov), float(max_range), slack
         self.angles = fan_angles(self.n_beams, self.fov)  # (n_beams,) relative to the heading
         self._centres = np.full((geometry.n_worlds, 2), np.inf)  # where each list was gathered
-        self._segs = self._circs = np.zeros(0, dtype=np.int64)
-        self._interval = None
+        self._keep(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
     def cast(self, origins, headings):
         """Ranges (B, n_beams) m of the fans at ``origins`` (B, 2) m with ``headings`` (B,) rad."""
@@ -383,7 +384,7 @@ class FanCaster:
 
     def _gather(self, origins):
         """Renew the candidate lists of the robots that moved more than ``slack`` since theirs were made."""
-        moved = ~(np.hypot(*(origins - self._centres).T) <= self.slack)  # (B,); True for a first call
+        moved = ~(np.hypot(*(origins - self._centres).T) <= 0.5 * self.slack)  # (B,); True for a first call
         if not moved.any():
             return
         g = self.geometry
@@ -392,8 +393,13 @@ class FanCaster:
         if not moved.all():
             segs = np.concatenate([self._segs[~moved[g.segment_world[self._segs]]], segs])
             circs = np.concatenate([self._circs[~moved[g.circle_world[self._circs]]], circs])
+        self._keep(segs, circs)
+
+    def _keep(self, segs, circs):
+        """Make segments ``segs`` and circles ``circs`` (indices into the geometry) the candidates,
+        with what stays the same until the next gathering: their worlds and constant terms."""
+        g = self.geometry
         self._segs, self._circs = segs, circs
-        # what stays the same until the next gathering: the primitives, their worlds, constant terms
         self._w, self._s = g.segment_world[segs], g.segments[segs]
         self._wc, self._c = g.circle_world[circs], g.circles[circs]
         self._edges = (self._s[:, 2] - self._s[:, 0], self._s[:, 3] - self._s[:, 1])  # ex, ey

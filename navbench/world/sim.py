@@ -32,7 +32,6 @@ from navbench.world.noise import NormalBlock, Streams, normal_at
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
-_UPDATED_IN_PLACE = ("pose", "odometry", "contact")  #: observation arrays the engine overwrites in place
 DEFAULT_SUBSTEPS = 8  #: physics sub-steps per 32 ms control step (4 ms: < 0.5 mm penetration)
 
 
@@ -148,23 +147,14 @@ class Simulation:
             ranges = fan.cast(poses[:, :2], poses[:, 2])
             self._put("lidar", idx, sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"),
                                                              cfg.lidar_noise))
-        out = dict(obs)
-        for key in _UPDATED_IN_PLACE:
-            out[key] = out[key].copy()
-        return out
+        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
 
     def _put(self, key, idx, values):
-        """Store the readings ``values`` (K, n) of robots ``idx``; the others keep their last readings.
-
-        An array once stored is never written again (a partial update writes a
-        copy), so observations can hand the readings out without copying them.
-        """
+        """Store the readings ``values`` (K, n) of robots ``idx``; the others keep their last readings."""
         if len(idx) == self.n_worlds:
-            self._last[key] = values
+            self._last[key] = values  # a fresh array: observe() returns copies
         else:
-            readings = self._last[key].copy()
-            readings[idx] = values
-            self._last[key] = readings
+            self._last[key][idx] = values
 
     def step(self, wheels, active=None):
         """Apply wheel speeds (B, 2) rad/s (clamped to +/-6.28) for one control step.
