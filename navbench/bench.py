@@ -199,7 +199,8 @@ def kernel_times(name, batch, repeats=3, inner=50):
             normal_at(sim.streams.keys("lidar"), k, cfg.lidar_beams, hits)
 
     kernels = {
-        "physics": lambda k: sim.physics.step(wheels if k % 2 else -wheels),  # back and forth: no drift
+        # back and forth, turning round every 25 steps (as controllers do now and then): no drift
+        "physics": lambda k: sim.physics.step(wheels if (k // 25) % 2 else -wheels),
         "ir": ir,
         **({"ground": ground} if cfg.ground else {}),
         "coverage": lambda k: coverage.update(*pairs[k % len(pairs)]),
