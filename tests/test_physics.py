@@ -143,7 +143,7 @@ def test_free_steps_with_fewer_solver_iterations_match_the_twin_bit_for_bit(seed
     from navbench.world.epuck import wheel_to_body
     from navbench.world.physics import FREE_ITERATIONS, SOLVER_ITERATIONS, RobotSpace
 
-    assert FREE_ITERATIONS < SOLVER_ITERATIONS
+    assert FREE_ITERATIONS < SOLVER_ITERATIONS and FREE_ITERATIONS % 2 == SOLVER_ITERATIONS % 2 == 0
     world = scenario("empty_room")
     phys = BatchPhysics([world], dt, DEFAULT_SUBSTEPS)
     twin = RobotSpace(world, dt, DEFAULT_SUBSTEPS)

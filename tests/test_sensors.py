@@ -198,7 +198,8 @@ def test_lidar_noise_touches_only_beams_that_hit():
     got = sensors.lidar_ranges(ranges, 1.5, z, 0.01)
     hit = ranges < 1.5
     assert np.all(got[~hit] == 1.5)
-    np.testing.assert_allclose(got[hit], np.clip(ranges[hit] + 0.015 * z[hit], 0.0, 1.5))
+    whole_block = np.where(hit, np.minimum(np.maximum(ranges + z * (0.01 * 1.5), 0.0), 1.5), 1.5)
+    assert np.array_equal(got, whole_block)  # what noise on every beam gave, to the bit
     assert np.array_equal(sensors.lidar_ranges(ranges, 1.5, lambda flat: z.ravel()[flat], 0.01), got)
 
 

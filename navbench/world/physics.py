@@ -22,7 +22,7 @@ COLLISION_SLOP = 0.0002  #: m, allowed overlap before contacts push back
 MAX_DRIVE_FORCE = 1.0  #: N, traction limit of the drive joint (0.6 g on 0.16 kg)
 MAX_DRIVE_TORQUE = 0.05  #: N m, limit of the yaw joint
 SOLVER_ITERATIONS = 20
-FREE_ITERATIONS = 3  #: solver iterations of a free step (see BatchPhysics._advance)
+FREE_ITERATIONS = 4  #: solver iterations of a free step, even like SOLVER_ITERATIONS (see BatchPhysics._advance)
 FREE_MARGIN = 0.005  #: m, clearance beyond twice the top speed times the control step for a step to count as free
 ROBOT_CATEGORY = 0b10
 CONTACT_MARGIN = 0.005  #: m, contacts are looked up only for robots this close to a solid
@@ -187,11 +187,15 @@ class BatchPhysics:
         A free robot meets no contact in this step, so its solver holds only
         the two drive joints. If they also stay below their force limits (the
         commanded change of velocity fits in one sub-step), each sub-step's
-        joint impulse settles within two iterations: the step runs
-        :data:`FREE_ITERATIONS` instead of :data:`SOLVER_ITERATIONS`, with the
-        same result to the bit (a test checks it along abrupt random drives). A
-        joint at its limit is rescaled to it in every iteration, and its last
-        bits need not settle, so such steps keep the full count.
+        joint impulses settle within two iterations, either for good or into
+        a two-cycle of the last bit (rounding makes the correction overshoot
+        by one ulp and back): an even count ends where the full count does.
+        Such a step runs :data:`FREE_ITERATIONS` (4) instead of
+        :data:`SOLVER_ITERATIONS` (20), with the same result to the bit. An
+        odd count does not: 3 iterations moved one of the 540 hour-long runs
+        of the vacuum reference by one ulp. A joint at its limit is rescaled
+        to it in every iteration and its last bits need not settle, so such
+        steps keep the full count (tests drive abrupt random commands).
         """
         set_w, set_v, space_step = lib.cpBodySetAngularVelocity, lib.cpBodySetVelocity, lib.cpSpaceStep
         get_p, get_a, set_iterations = lib.cpBodyGetPosition, lib.cpBodyGetAngle, lib.cpSpaceSetIterations
