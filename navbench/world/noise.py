@@ -69,14 +69,18 @@ def normal_at(keys, step, n, flat):
     rows = flat // n
     first = np.uint64(step) * np.uint64(2 * n) + (flat - rows * n).astype(np.uint64)
     u = _uniform_bits(np.concatenate([keys[rows]] * 2), np.concatenate([first, first + np.uint64(n)]))
-    h = len(flat)
-    r = np.log(u[:h])
+    return _box_muller(u[: len(flat)], u[len(flat) :])
+
+
+def _box_muller(u1, u2):
+    """Standard normals ``sqrt(-2 log u1) cos(2 pi u2)`` as :func:`normal` computes them,
+    with fewer temporaries (``u2`` is overwritten)."""
+    r = np.log(u1)
     r *= -2.0
     np.sqrt(r, out=r)
-    c = u[h:]
-    c *= 2.0 * np.pi
-    np.cos(c, out=c)
-    r *= c
+    u2 *= 2.0 * np.pi
+    np.cos(u2, out=u2)
+    r *= u2
     return r
 
 
@@ -132,12 +136,5 @@ class NormalBlock:
     def draw(self, step, idx):
         keys = self.keys if len(idx) == len(self.keys) else self.keys[idx]  # idx: sorted, unique
         u = _uniform_bits(keys, np.uint64(step) * self.width + self.offset)
-        r = np.log(u[:, : self.half])
-        r *= -2.0
-        np.sqrt(r, out=r)
-        c = u[:, self.half :]
-        c *= 2.0 * np.pi
-        np.cos(c, out=c)
-        r *= c
-        z = r
+        z = _box_muller(u[:, : self.half], u[:, self.half :])
         return {k: z[:, sl] for k, sl in self.slices.items()}

@@ -142,7 +142,7 @@ class BatchPhysics:
         self._gentle_dv2 = (MAX_DRIVE_FORCE * self.dt_sub / BODY_MASS * (1.0 - 1e-6)) ** 2
         self._gentle_dw = MAX_DRIVE_TORQUE * self.dt_sub / inertia * (1.0 - 1e-6)
         self._free = np.array([self._surroundings(b, *self.poses[b, :2].tolist())[0] for b in range(len(worlds))],
-                              dtype=bool).reshape(-1)  # no solid within BODY_RADIUS + FREE_MARGIN
+                              dtype=bool).reshape(-1)  # no solid within self._free_reach
 
     def step(self, wheels, active=None):
         """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""

@@ -383,7 +383,7 @@ class FanCaster:
         return out.reshape(n_worlds, n_beams)
 
     def _gather(self, origins):
-        """Renew the candidate lists of the robots that moved more than ``slack`` since theirs were made."""
+        """Renew the candidate lists of the robots that moved more than ``slack / 2`` since theirs were made."""
         moved = ~(np.hypot(*(origins - self._centres).T) <= 0.5 * self.slack)  # (B,); True for a first call
         if not moved.any():
             return
@@ -391,8 +391,8 @@ class FanCaster:
         self._centres[moved] = origins[moved]
         segs, circs = g.near(self._centres, self.max_range + self.slack, moved)
         if not moved.all():
-            segs = np.concatenate([self._segs[~moved[g.segment_world[self._segs]]], segs])
-            circs = np.concatenate([self._circs[~moved[g.circle_world[self._circs]]], circs])
+            segs = np.concatenate([self._segs[~moved[self._w]], segs])
+            circs = np.concatenate([self._circs[~moved[self._wc]], circs])
         self._keep(segs, circs)
 
     def _keep(self, segs, circs):
