@@ -20,10 +20,13 @@ Scenarios (all sensors at the 32 ms control rate):
    ``--quick`` by default): wall time, real-time factor, peak memory per worker.
 5. kernels: physics, lidar, IR, ground, coverage, controller and RNG alone, at
    batch 1 and 64, on the states of a short run of scenario 1 or 3.
+6. backends: scenario 3 at 64 and 1,024 worlds on the pymunk and on the
+   kinematic backend (:mod:`navbench.world.kinematic`), timed in alternation.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import resource
 import statistics
@@ -60,23 +63,38 @@ def _median_time(fn, repeats):
 
 
 def scenario_episodes(name, n_steps):
-    """The episodes of scenario ``lidar_1``, ``lidar_64`` or ``vacuum_64``, ``n_steps`` control steps long."""
+    """The episodes of a scenario, ``n_steps`` control steps long.
+
+    ``lidar_1``, ``lidar_64``, ``vacuum_<B>`` (B worlds of the vacuum mix), and any of them
+    with ``_kinematic`` appended: the same on the kinematic backend.
+    """
     from navbench.episode import Episode
-    from navbench.world.generate import random_world
     from navbench.world.scenarios import scenario
 
     duration = n_steps * CONTROL_STEP
-    if name in ("lidar_1", "lidar_64"):
-        n = 1 if name == "lidar_1" else 64
+    physics = "kinematic" if name.endswith("_kinematic") else "pymunk"
+    family, _, size = name.removesuffix("_kinematic").rpartition("_")
+    if family == "lidar" and size in ("1", "64"):
         room = scenario("bench_room")
-        return [Episode(FULL_SENSOR_ALGORITHM, room, seed=s, duration=duration, task="coverage")
-                for s in range(n)]
-    if name == "vacuum_64":  # the vacuum sweep's own mix: its six methods in its three conditions
-        rooms = [lambda s: scenario("empty_room"), lambda s: random_world(s, size=(5.0, 5.0), clutter=0.1),
-                 lambda s: random_world(s, size=(5.0, 5.0), clutter=0.2)]
-        return [Episode(VACUUM_METHODS[s % 6], rooms[s % 3](s // 3), seed=s, duration=duration, task="coverage")
-                for s in range(64)]
+        return [Episode(FULL_SENSOR_ALGORITHM, room, seed=s, duration=duration, task="coverage", physics=physics)
+                for s in range(int(size))]
+    if family == "vacuum" and size.isdigit() and int(size) > 0:  # the vacuum sweep's own mix
+        n = int(size)
+        repeat = 22 if n <= 64 else 8  # world seeds per condition (few for big batches: their set-up is cached)
+        return [Episode(VACUUM_METHODS[s % 6], _vacuum_room(s % 3, (s // 3) % repeat), seed=s, duration=duration,
+                        task="coverage", physics=physics) for s in range(n)]
     raise ValueError(f"unknown scenario {name!r}")
+
+
+@functools.lru_cache(maxsize=64)
+def _vacuum_room(condition, seed):
+    """The vacuum sweep's rooms: 0 the empty room, 1 and 2 random 5 m x 5 m rooms of clutter 0.1 and 0.2."""
+    from navbench.world.generate import random_world
+    from navbench.world.scenarios import scenario
+
+    if condition == 0:
+        return scenario("empty_room")
+    return random_world(seed, size=(5.0, 5.0), clutter=0.1 * condition)
 
 
 def time_episodes(episodes, repeats=3):
@@ -305,7 +323,8 @@ def _medians(samples):
     return {k: statistics.median(v) for k, v in samples.items()}
 
 
-def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_sweep=True, sweep=True, log=print):
+def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_sweep=True, sweep=True, log=print,
+            backends=True):
     """Every benchmark; returns a JSON-able dict with the ratios.
 
     Each scenario and its kernels are measured in ``repeats`` alternating rounds
@@ -328,6 +347,8 @@ def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_swee
         log(f"{name}: {res['step_ms']:.3f} ms/step, {res['robot_steps_per_s']:,.0f} robot-steps/s; kernels "
             + ", ".join(f"{k} {v * 1e6:.0f} us" for k, v in out["kernels"][label].items()))
     out["kernels"]["vacuum@1"] = kernel_times(*rows["vacuum@1"], repeats=repeats)
+    if backends:
+        _compare_backends(out, steps, repeats, log)
     ratios = out["ratios"]
     for name, kernels in PAIRED.items():
         total = sum(out["kernels"][kernels].values())
@@ -346,6 +367,28 @@ def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_swee
             f"re-measured vacuum_64), {res['robot_s_per_s_per_worker']:,.0f} robot-s/s per worker, "
             f"peak {res['peak_mb_per_worker']:.0f} MB per worker")
     return out
+
+
+#: (batch, share of the 64-world steps) of the backend comparison (scenario 6)
+BACKEND_ROWS = ((64, 1.0), (1024, 1 / 3))
+
+
+def _compare_backends(out, steps, repeats, log):
+    """Scenario 6: the vacuum set-up on the pymunk and the kinematic backend, timed in alternation."""
+    for batch, share in BACKEND_ROWS:
+        n_steps = max(20, int(steps * share))
+        step_ms = {"pymunk": [], "kinematic": []}
+        for _ in range(repeats):
+            for physics, times in step_ms.items():
+                name = f"vacuum_{batch}" + ("_kinematic" if physics == "kinematic" else "")
+                times.append(scenario_result(name, n_steps, repeats=1)["step_ms"])
+        for physics, times in step_ms.items():
+            step = statistics.median(times) / 1e3
+            out["scenarios"][f"vacuum_{batch}_{physics}"] = {"batch": batch, "step_ms": step * 1e3,
+                                                             "steps_per_s": 1.0 / step, "robot_steps_per_s": batch / step}
+        speedup = statistics.median(step_ms["pymunk"]) / statistics.median(step_ms["kinematic"])
+        out["ratios"][f"vacuum_{batch}_kinematic_speedup"] = speedup
+        log(f"vacuum_{batch}: kinematic backend {speedup:.2f}x the pymunk backend")
 
 
 def machine():
@@ -374,7 +417,7 @@ def format_table(out):
     lines += [f"  {name:<45} {value:8.2f}" for name, value in out["ratios"].items()]
     lines += ["", "scenarios:"]
     for name, r in out["scenarios"].items():
-        lines.append(f"  {name:<12} batch {r['batch']:>3}  {r['step_ms']:8.3f} ms/step  {r['steps_per_s']:>9,.0f} steps/s  "
+        lines.append(f"  {name:<20} batch {r['batch']:>4}  {r['step_ms']:8.3f} ms/step  {r['steps_per_s']:>9,.0f} steps/s  "
                      f"{r['robot_steps_per_s']:>9,.0f} robot-steps/s")
     lines += ["", "kernels alone (us per call):"]
     names = sorted({k for t in out["kernels"].values() for k in t})

@@ -12,7 +12,8 @@ from pathlib import Path
 
 from navbench import __version__
 
-TASKS = ("goal", "coverage", "line", "wall", "avoid", "none")
+TASKS = ("goal", "coverage", "line", "wall", "avoid", "none")  # navbench.algorithms.base.TASKS
+PHYSICS = ("pymunk", "kinematic")  # navbench.world.sim.PHYSICS (kept here: --help imports nothing heavy)
 
 
 class UsageError(Exception):
@@ -127,7 +128,7 @@ def cmd_run(args):
             raise UsageError(f"{flag} {path}: folder {Path(path).parent} does not exist")
     world = _world_from_args(args)
     episode = Episode(args.algorithm, world, params=params.to_dict(), seed=args.seed,
-                      duration=args.duration, task=args.task)
+                      duration=args.duration, task=args.task, physics=args.physics)
     result = run_episode(episode)
     if args.trajectory:
         import pandas as pd
@@ -241,6 +242,8 @@ def build_parser():
     run.add_argument("--duration", type=float, default=600.0, metavar="S", help="simulated seconds (default 600)")
     run.add_argument("--seed", type=int, default=0, metavar="N", help="episode seed: noise, controller (default 0)")
     run.add_argument("--task", choices=TASKS, help="override the algorithm's default task")
+    run.add_argument("--physics", choices=PHYSICS, default=PHYSICS[0],
+                     help="pymunk (rigid bodies, default) or kinematic (pure NumPy, for very large batches)")
     run.add_argument("--json", action="store_true", help="print one JSON object of metrics only")
     run.add_argument("--trajectory", metavar="FILE.parquet", help="write the trajectory (t, x, y, theta)")
     run.add_argument("--plot", metavar="FILE.png", help="draw the path on the world")
@@ -288,6 +291,7 @@ def build_parser():
                        help="the sweep of scenario 4 (default configs/vacuum.yaml)")
     bench.add_argument("--full-sweep", action="store_true", help="run the whole sweep, not its --quick version")
     bench.add_argument("--no-sweep", action="store_true", help="skip scenario 4")
+    bench.add_argument("--no-backends", action="store_true", help="skip scenario 6 (pymunk vs kinematic, 1,024 worlds)")
     bench.set_defaults(func=cmd_bench)
     return parser
 
@@ -303,7 +307,8 @@ def cmd_bench(args):
         raise UsageError(f"--sweep: no such config file {args.sweep} (run from the repository, or pass --no-sweep)")
     log = (lambda *a: None) if args.json else (lambda msg: print(msg, file=sys.stderr))
     out = bench.run_all(steps=args.steps, repeats=args.repeats, sweep_config=args.sweep,
-                        quick_sweep=not args.full_sweep, sweep=not args.no_sweep, log=log)
+                        quick_sweep=not args.full_sweep, sweep=not args.no_sweep, log=log,
+                        backends=not args.no_backends)
     print(json.dumps(out, indent=1) if args.json else bench.format_table(out))
     return 0
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -24,7 +24,7 @@ from navbench.metrics.tasks import line_scores, wall_score
 from navbench.world import epuck
 from navbench.world.noise import Streams
 from navbench.world.sensors import SensorConfig
-from navbench.world.sim import Simulation
+from navbench.world.sim import PHYSICS, Simulation
 
 
 class EpisodeError(ValueError):
@@ -47,6 +47,9 @@ class Episode:
     trajectory_hz : rate of the recorded trajectory
     sensors : overrides of :class:`navbench.world.sensors.SensorConfig` noise settings
         (e.g. ``{"odometry_noise": 0.05}``); the sensors themselves follow the controller
+    dt : control step, s (Webots e-puck: 0.032)
+    physics : ``"pymunk"`` (rigid bodies, the default) or ``"kinematic"`` (pure NumPy, for very
+        large batches: see :mod:`navbench.world.kinematic`)
     """
 
     algorithm: str
@@ -60,6 +63,8 @@ class Episode:
     noise: bool = True
     trajectory_hz: float = 10.0
     sensors: dict = field(default_factory=dict)
+    dt: float = epuck.CONTROL_STEP
+    physics: str = "pymunk"
 
 
 SENSOR_OVERRIDES = ("ir_noise", "ground_noise", "lidar_noise", "encoder_resolution", "odometry_noise",
@@ -102,32 +107,39 @@ def _sensor_config(controller, noise, overrides=None):
         raise EpisodeError(str(exc)) from None
 
 
-def run_episodes(episodes, dt=epuck.CONTROL_STEP):
-    """Run episodes; returns one :class:`Result` per episode, in order."""
+def run_episodes(episodes, dt=None):
+    """Run episodes; returns one :class:`Result` per episode, in order.
+
+    ``dt`` (s), if given, replaces every episode's own control step.
+    """
+    if dt is not None:
+        episodes = [replace(ep, dt=dt) for ep in episodes]
     prepared = []
     for ep in episodes:
+        if ep.physics not in PHYSICS:
+            raise EpisodeError(f"unknown physics {ep.physics!r} (one of {', '.join(PHYSICS)})")
         cls = _controller_class(ep)
         controller = cls(ep.params)
         prepared.append((ep, cls, controller, _task(ep, cls), _sensor_config(controller, ep.noise, ep.sensors)))
     results = [None] * len(prepared)
-    by_sensors = {}
+    batches = {}  # episodes that compute the same sensors at the same step with the same physics
     for i, item in enumerate(prepared):
-        by_sensors.setdefault(item[4], []).append(i)
-    for config, idx in by_sensors.items():
-        for i, res in zip(idx, _run_batch([prepared[i] for i in idx], config, dt)):
+        batches.setdefault((item[4], float(item[0].dt), item[0].physics), []).append(i)
+    for (config, step, physics), idx in batches.items():
+        for i, res in zip(idx, _run_batch([prepared[i] for i in idx], config, step, physics)):
             results[i] = res
     return results
 
 
-def run_episode(episode, dt=epuck.CONTROL_STEP):
+def run_episode(episode, dt=None):
     """Run one episode (a batch of one)."""
     return run_episodes([episode], dt)[0]
 
 
-def _run_batch(items, config, dt):
+def _run_batch(items, config, dt, physics):
     episodes = [it[0] for it in items]
     worlds = [ep.world for ep in episodes]
-    sim = Simulation(worlds, seeds=[ep.seed for ep in episodes], sensors=config, dt=dt)
+    sim = Simulation(worlds, seeds=[ep.seed for ep in episodes], sensors=config, dt=dt, physics=physics)
     n = len(items)
     steps = np.array([max(1, int(round(ep.duration / dt))) for ep in episodes])
     goals = np.array([w.goal if w.goal is not None else (np.nan, np.nan) for w in worlds], dtype=float)

@@ -7,7 +7,7 @@ from navbench.cli import main
 
 
 def test_bench_reports_scenarios_kernels_and_ratios(capsys):
-    assert main(["bench", "--json", "--steps", "4", "--repeats", "1", "--no-sweep"]) == 0
+    assert main(["bench", "--json", "--steps", "4", "--repeats", "1", "--no-sweep", "--no-backends"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["scenarios"]) == {"lidar_1", "lidar_64", "vacuum_64"}
     assert out["scenarios"]["lidar_64"]["batch"] == 64
@@ -22,3 +22,14 @@ def test_bench_bad_input_is_one_line_exit_2(capsys, tmp_path):
     assert main(["bench", "--sweep", str(tmp_path / "none.yaml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("navbench: error:") for line in err)
+
+
+def test_backend_comparison_reports_both_backends_and_the_speedup(monkeypatch):
+    from navbench import bench
+
+    monkeypatch.setattr(bench, "BACKEND_ROWS", ((3, 1.0),))
+    out = {"scenarios": {}, "ratios": {}}
+    bench._compare_backends(out, steps=4, repeats=1, log=lambda *a: None)
+    assert set(out["scenarios"]) == {"vacuum_3_pymunk", "vacuum_3_kinematic"}
+    assert out["ratios"]["vacuum_3_kinematic_speedup"] > 0
+    assert bench.scenario_episodes("vacuum_3_kinematic", 2)[0].physics == "kinematic"

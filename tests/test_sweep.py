@@ -342,3 +342,40 @@ def test_paired_differences_pair_fixed_world_runs_by_seed():
     row = paired_table(runs, metrics=("coverage",)).iloc[0]
     assert row["n_pairs"] == 3
     assert row["median_diff"] == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize("extra,dt,physics,algorithm", [("dt: 0.064", 0.064, "pymunk", "random"),
+                                                       ("physics: kinematic", 0.032, "kinematic", "constant")])
+def test_a_configs_control_step_and_physics_reach_the_engine(tmp_path, extra, dt, physics, algorithm):
+    """Each run steps at the config's dt on its physics; the defaults leave run ids and config hashes as they were.
+
+    ``random`` turns at the control rate; ``constant`` drives into the wall, where the backends differ.
+    """
+    from navbench.episode import Episode, run_episode
+    from navbench.sweep.runner import run_batch
+    from navbench.world.scenarios import scenario
+
+    text = f"""
+        name: step
+        algorithms: [{algorithm}]
+        worlds: [{{scenario: dense}}]
+        duration: 40
+    """
+    plain, changed = load_config(write(tmp_path, text)), load_config(write(tmp_path, text + f"    {extra}\n", "b.yaml"))
+    (run,), (default_run,) = expand(changed), expand(plain)
+    assert (run.dt, run.physics) == (dt, physics) and run.run_id != default_run.run_id
+    assert changed.hash != plain.hash and "physics" not in plain.resolved
+    (record,) = run_batch([run])
+    direct = run_episode(Episode(algorithm, scenario("dense"), duration=40.0, dt=dt, physics=physics))
+    assert record.row["path_length_m"] == direct.metrics["path_length_m"]
+    assert record.row["final_x"] == direct.metrics["final_pose"][0]
+    (default_record,) = run_batch([default_run])
+    assert record.row["final_x"] != default_record.row["final_x"]
+
+
+def test_an_unknown_physics_is_a_one_line_error(tmp_path, capsys):
+    path = write(tmp_path, "algorithms: [random]\nworlds: [empty_room]\nphysics: kinematc\n", "bad.yaml")
+    assert main(["sweep", str(path), "--no-progress", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.yaml: physics" in err and "did you mean 'kinematic'" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out").exists()

@@ -24,9 +24,12 @@ from navbench.hints import did_you_mean
 from navbench.world import World, WorldError, random_world
 from navbench.world.generate import MAX_SIDE
 from navbench.world.scenarios import SCENARIOS
+from navbench.world.sim import PHYSICS
+
+DEFAULT_PHYSICS = PHYSICS[0]
 
 TOP_KEYS = ("name", "description", "mode", "algorithms", "worlds", "seeds", "duration", "dt", "task",
-            "goal_tolerance", "noise", "sensors", "standoff", "outputs", "quick")
+            "goal_tolerance", "noise", "sensors", "standoff", "outputs", "quick", "physics")
 SENSOR_KEYS = ("ir_noise", "ground_noise", "lidar_noise", "encoder_resolution", "odometry_noise", "ground_spot")
 WORLD_KINDS = ("scenario", "random", "file")
 WORLD_KEYS = {"scenario": ("scenario", "label", "seeds"), "file": ("file", "label", "seeds"),
@@ -152,6 +155,7 @@ class RunSpec:
     noise: bool
     standoff: float
     sensors: dict = field(default_factory=dict)
+    physics: str = DEFAULT_PHYSICS
 
 
 @dataclass(frozen=True)
@@ -175,6 +179,7 @@ class SweepConfig:
     quick: dict
     resolved: dict
     hash: str
+    physics: str = DEFAULT_PHYSICS
 
 
 def load_config(path):
@@ -277,6 +282,10 @@ def parse_config(doc, source="<config>", base=Path("."), default_name="sweep"):
         "duration": _number(quick.get("duration", 60.0), f"{source}: quick.duration", lo=0, hi=86400,
                             allow_zero=False),
     }
+    physics = doc.get("physics", DEFAULT_PHYSICS)
+    if physics not in PHYSICS:
+        hint = did_you_mean(physics, PHYSICS) if isinstance(physics, str) else ""
+        _fail(f"{source}: physics", f"unknown physics {physics!r}{hint} (one of {', '.join(PHYSICS)})")
     if task == "goal":
         for w in worlds:
             if w.kind == "scenario" and registry_scenario(w.name).goal is None:
@@ -290,10 +299,11 @@ def parse_config(doc, source="<config>", base=Path("."), default_name="sweep"):
         "goal_tolerance": goal_tolerance, "noise": noise, "sensors": sensors, "standoff": standoff,
         "outputs": {"coverage_every": coverage_every, "trajectory_hz": trajectory_hz},
         "quick": quick,
+        **({"physics": physics} if physics != DEFAULT_PHYSICS else {}),  # absent by default: ids stay as they were
     }
     digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()[:16]
     return SweepConfig(name, source, algorithms, worlds, seeds, duration, dt, task, goal_tolerance, noise,
-                       sensors, standoff, coverage_every, trajectory_hz, quick, resolved, digest)
+                       sensors, standoff, coverage_every, trajectory_hz, quick, resolved, digest, physics)
 
 
 def _algorithms(value, where):
@@ -424,7 +434,7 @@ def expand(config, quick=False):
                     run_id = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
                     runs.append(RunSpec(run_id, algorithm, world, world_seed, seed, duration, config.dt,
                                         config.task, config.goal_tolerance, config.noise, config.standoff,
-                                        config.sensors))
+                                        config.sensors, config.physics))
     return sorted(runs, key=lambda r: r.run_id)
 
 
@@ -435,4 +445,5 @@ def run_identity(algorithm, world, world_seed, seed, duration, config):
         "world": world.identity, "world_seed": world_seed, "seed": seed, "duration": duration,
         "dt": config.dt, "goal_tolerance": config.goal_tolerance, "noise": config.noise,
         "standoff": config.standoff, "trajectory_hz": config.trajectory_hz, "sensors": config.sensors,
+        **({"physics": config.physics} if config.physics != DEFAULT_PHYSICS else {}),
     }

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from navbench.sweep.config import AlgorithmSpec, RunSpec, WorldSpec, run_identity
+from navbench.sweep.config import DEFAULT_PHYSICS, AlgorithmSpec, RunSpec, WorldSpec, run_identity
 from navbench.sweep.runner import run_batch
 
 
@@ -51,12 +51,14 @@ def rebuild_run(folder, run_id):
     duration = min(cfg["duration"], cfg["quick"]["duration"]) if manifest.get("quick") else cfg["duration"]
     spec = AlgorithmSpec(algorithm["name"], algorithm["params"], algorithm["label"])
     run = RunSpec(run_id, spec, world, world_seed, int(row["seed"]), duration, cfg["dt"], cfg["task"],
-                  cfg["goal_tolerance"], cfg["noise"], cfg["standoff"], cfg.get("sensors", {}))
+                  cfg["goal_tolerance"], cfg["noise"], cfg["standoff"], cfg.get("sensors", {}),
+                  cfg.get("physics", DEFAULT_PHYSICS))
 
     class _Cfg:  # the fields run_identity reads
         task, dt, goal_tolerance = cfg["task"], cfg["dt"], cfg["goal_tolerance"]
         noise, standoff, trajectory_hz = cfg["noise"], cfg["standoff"], cfg["outputs"]["trajectory_hz"]
         sensors = cfg.get("sensors", {})
+        physics = cfg.get("physics", DEFAULT_PHYSICS)
 
     if world.kind == "file":
         identity_world = next(w for w in cfg["worlds"] if w["label"] == row["condition"])

@@ -63,7 +63,8 @@ def base_row(run):
 def episode_of(run, world, trajectory_hz):
     return Episode(run.algorithm.name, world, params=run.algorithm.params, seed=run.seed,
                    duration=run.duration, task=run.task, goal_tolerance=run.goal_tolerance,
-                   standoff=run.standoff, noise=run.noise, trajectory_hz=trajectory_hz, sensors=run.sensors)
+                   standoff=run.standoff, noise=run.noise, trajectory_hz=trajectory_hz, sensors=run.sensors,
+                   dt=run.dt, physics=run.physics)
 
 
 def _decimate(curve, every):
@@ -77,12 +78,14 @@ def _decimate(curve, every):
 
 
 def engine_key(run):
-    """What decides which runs can share one engine batch: the sensors computed (a string, sortable)."""
+    """What decides which runs can share one engine batch: the sensors computed, the control
+    step and the physics (a string, sortable)."""
     from navbench.algorithms import registry
     from navbench.episode import _sensor_config
 
     try:
-        return repr(_sensor_config(registry.get(run.algorithm.name)(run.algorithm.params), run.noise, run.sensors))
+        config = _sensor_config(registry.get(run.algorithm.name)(run.algorithm.params), run.noise, run.sensors)
+        return f"{config!r} dt={run.dt!r} {run.physics}"
     except Exception:  # a run that cannot be built fails in its worker; batch it on its own
         return f"~unbuildable {run.run_id}"
 

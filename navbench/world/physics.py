@@ -17,10 +17,9 @@ from pymunk._chipmunk import ffi, lib
 
 from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, WHEEL_RADIUS, wheel_to_body
 from navbench.world.geometry import _polygon_parts
+from navbench.world.kinematic import MAX_DRIVE_FORCE, MAX_DRIVE_TORQUE, chord_velocities
 
 COLLISION_SLOP = 0.0002  #: m, allowed overlap before contacts push back
-MAX_DRIVE_FORCE = 1.0  #: N, traction limit of the drive joint (0.6 g on 0.16 kg)
-MAX_DRIVE_TORQUE = 0.05  #: N m, limit of the yaw joint
 SOLVER_ITERATIONS = 20
 FREE_ITERATIONS = 4  #: solver iterations of a free step, even like SOLVER_ITERATIONS (see BatchPhysics._advance)
 FREE_MARGIN = 0.005  #: m, clearance beyond twice the top speed times the control step for a step to count as free
@@ -174,11 +173,8 @@ class BatchPhysics:
 
     def _control_velocities(self, v, w, angle):
         """The control body's velocity (K,), (K,) m/s and yaw rate (K,) rad/s: the chord of each arc."""
-        half_turn = 0.5 * w * self.dt
-        with np.errstate(invalid="ignore", divide="ignore"):
-            chord = v * np.where(half_turn != 0.0, np.sin(half_turn) / half_turn, 1.0)
-        mid = angle + half_turn
-        return chord * np.cos(mid), chord * np.sin(mid), w
+        vx, vy = chord_velocities(v, w, angle, self.dt)
+        return vx, vy, w
 
     def _advance(self, idx, vx, vy, w):
         """Run the sub-steps of worlds ``idx``; returns their poses (K, 3) and, after the

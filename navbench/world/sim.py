@@ -24,15 +24,19 @@ key            shape      unit    meaning
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from navbench.world import epuck, raycast
 from navbench.world import sensors as sensors_mod
 from navbench.world.noise import NormalBlock, Streams, normal_at
+from navbench.world.kinematic import SUBSTEP, KinematicPhysics
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
-DEFAULT_SUBSTEPS = 8  #: physics sub-steps per 32 ms control step (4 ms: < 0.5 mm penetration)
+DEFAULT_SUBSTEPS = 8  #: physics sub-steps per 32 ms control step
+PHYSICS = ("pymunk", "kinematic")  #: the physics backends
 
 
 class Simulation:
@@ -45,21 +49,31 @@ class Simulation:
         hash and seed; default 0 for all
     sensors : :class:`SensorConfig`
     dt : control step, s (Webots e-puck: 0.032)
-    substeps : physics sub-steps per control step
+    substeps : pymunk sub-steps per control step; default: enough for sub-steps of at
+        most :data:`navbench.world.kinematic.SUBSTEP` (4 ms, 8 at 32 ms: < 0.5 mm penetration)
+    physics : ``"pymunk"`` (:class:`BatchPhysics`, rigid bodies) or ``"kinematic"``
+        (:class:`navbench.world.kinematic.KinematicPhysics`, pure NumPy, no inertia)
     """
 
     def __init__(self, worlds, seeds=None, sensors=SensorConfig(), dt=epuck.CONTROL_STEP,
-                 substeps=DEFAULT_SUBSTEPS):
+                 substeps=None, physics="pymunk"):
         if not (np.isfinite(dt) and 0 < dt <= 1.0):
             raise ValueError(f"control step dt must be in (0, 1] s, got {dt!r}")
+        if physics not in PHYSICS:
+            raise ValueError(f"unknown physics {physics!r} (one of {', '.join(PHYSICS)})")
         self.worlds = list(worlds)
         self.seeds = [0] * len(self.worlds) if seeds is None else [int(s) for s in seeds]
         if len(self.seeds) != len(self.worlds):
             raise ValueError("one seed per world is needed")
         self.config = sensors
         self.dt = float(dt)
-        self.physics = BatchPhysics(self.worlds, self.dt, int(substeps))
+        if substeps is None:
+            substeps = max(1, math.ceil(self.dt / SUBSTEP - 1e-9))
         self.geometry = raycast.BatchGeometry.from_arrays([(w.segments, w.circles) for w in self.worlds])
+        if physics == "kinematic":
+            self.physics = KinematicPhysics(self.worlds, self.dt, int(substeps), self.geometry)
+        else:
+            self.physics = BatchPhysics(self.worlds, self.dt, int(substeps))
         lines = [w.line_segments for w in self.worlds]
         self.lines = np.concatenate(lines)
         self.line_world = np.repeat(np.arange(len(lines)), [len(x) for x in lines])
