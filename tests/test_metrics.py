@@ -155,3 +155,43 @@ def test_fast_swept_cell_test_agrees_with_its_hypot_twin():
     expected = point_segment_distance(*args) <= r
     assert np.array_equal(within_distance(*args, r), expected)
     assert 0 < expected.mean() < 1
+
+
+def _dense_coverage(grid, b, moves):
+    """The simple twin of CoverageGrid: every cell centre of world ``b`` within R of any move (a, b) (m)."""
+    from navbench.world.raycast import point_segment_distance
+
+    coverable, _ = grid.world_grid(b)
+    ny, nx = coverable.shape
+    x0, y0 = grid.origins[b]
+    cx, cy = np.meshgrid(x0 + np.arange(nx) * grid.res, y0 + np.arange(ny) * grid.res)
+    covered = np.zeros_like(coverable)
+    for (ax, ay), (bx, by) in moves:
+        covered |= point_segment_distance(cx, cy, ax, ay, bx, by) <= grid.radius
+    return coverable & covered
+
+
+@pytest.mark.parametrize("batch,active_share,jump", [(1, 1.0, 0.01), (1, 1.0, 0.3), (3, 1.0, 0.01), (3, 0.5, 0.01),
+                                                    (3, 0.5, 0.3)])
+def test_coverage_grid_marks_exactly_the_cells_its_dense_twin_marks(batch, active_share, jump):
+    """Windowed (one robot, or a batch), and masked where a move is wider than a grid (the 0.3 m jumps)."""
+    worlds = [World(walls=[arena_walls(0.25 + 0.5 * k, 0.25 + 0.3 * k)], start=(0.12, 0.12, 0.0))
+              for k in range(batch)]
+    grid = CoverageGrid(worlds, standoff=0.0)
+    rng = np.random.default_rng(batch * 10 + int(jump * 10) + int(active_share * 2))
+    pos = np.array([[0.12, 0.12]] * batch)
+    moves = [[] for _ in range(batch)]
+    for _ in range(150):
+        new = pos + rng.normal(0, jump, size=pos.shape)
+        new = np.clip(new, -0.06, [[w.bounds[2] + 0.01, w.bounds[3] + 0.01] for w in worlds])  # edges too
+        active = rng.random(batch) < active_share
+        grid.update(pos, new, active)
+        for b in np.flatnonzero(active):
+            moves[b].append((pos[b], new[b]))
+        pos = np.where(active[:, None], new, pos)
+    for b in range(batch):
+        expected = _dense_coverage(grid, b, moves[b])
+        coverable, covered = grid.world_grid(b)
+        assert np.array_equal(covered, expected)
+        assert grid.count[b] == expected.sum() > 0
+        assert jump > 0.1 or expected.sum() < coverable.sum()  # small steps leave cells uncovered

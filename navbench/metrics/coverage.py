@@ -10,6 +10,8 @@ computed exactly with shapely and rasterised at the cell centres.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon, box
@@ -40,7 +42,7 @@ def coverable_region(world, standoff=0.02, radius=BODY_RADIUS):
 
 
 _MASKS = {}  # (world hash, standoff, resolution, radius) -> mask; worlds repeat across runs
-_MASK_CACHE_SIZE = 32
+_MASK_CACHE_SIZE = 128  # masks of 5 m x 5 m rooms take 250 kB each
 
 
 def coverable_mask(world, standoff=0.02, resolution=0.01, radius=BODY_RADIUS):
@@ -127,6 +129,8 @@ class CoverageGrid:
         self.total = np.array([m.sum() for m in masks], dtype=np.int64)
         self.count = np.zeros(len(masks), dtype=np.int64)
         self._narrowest = int(self.shapes.min()) if len(masks) else 0  # cells, the smallest grid side
+        self._origins, self._shapes = self.origins.tolist(), self.shapes.tolist()  # for _update_one
+        self._offsets = self.offsets.tolist()
 
     @property
     def fraction(self):
@@ -136,6 +140,9 @@ class CoverageGrid:
         """Mark the cells swept from p0 to p1 (m) for robots with ``active``."""
         idx = np.arange(len(p0)) if active is None else np.flatnonzero(active)
         if len(idx) == 0:
+            return
+        if len(idx) == 1:
+            self._update_one(int(idx[0]), *p0[idx[0]].tolist(), *p1[idx[0]].tolist())
             return
         a, b = p0[idx], p1[idx]
         org = self.origins[idx]
@@ -149,6 +156,33 @@ class CoverageGrid:
         new = self.state[cells] == UNCOVERED
         self.state[cells[new]] = COVERED
         self.count[idx] += np.bincount(k[new], minlength=len(idx))
+
+    def _update_one(self, r, ax, ay, bx, by):
+        """:meth:`update` for the one robot ``r`` moving from (ax, ay) to (bx, by): the same
+        cells, its window set up with Python floats (the same IEEE operations, in the same
+        order, as the batched path; twin-tested) instead of a few dozen tiny NumPy calls."""
+        res, radius = self.res, self.radius
+        ox, oy = self._origins[r]
+        ny, nx = self._shapes[r]
+        i0x = math.floor((min(ax, bx) - radius - ox) / res)
+        i0y = math.floor((min(ay, by) - radius - oy) / res)
+        width = max(math.ceil((max(ax, bx) + radius - ox) / res) - i0x,
+                    math.ceil((max(ay, by) + radius - oy) / res) - i0y) + 1
+        offs = np.arange(width)
+        fits = width <= min(nx, ny)
+        if fits:  # move the window inside the grid (see _window_cells)
+            i0x, i0y = min(max(i0x, 0), nx - width), min(max(i0y, 0), ny - width)
+        ix, iy = i0x + offs, (i0y + offs)[:, None]  # (W,), (W, 1)
+        dx, dy = point_segment_offset(ox + ix * res, oy + iy * res, ax, ay, bx, by)
+        swept = _within(dx, dy, radius)  # flat indices into (W, W)
+        if not fits:  # cells off the grid are masked out (see _masked_cells)
+            inside = (((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))).ravel()
+            swept = swept[inside[swept]]
+            ix, iy = np.minimum(np.maximum(ix, 0), nx - 1), np.minimum(np.maximum(iy, 0), ny - 1)
+        cells = (self._offsets[r] + iy * nx + ix).ravel()[swept]
+        new = cells[self.state[cells] == UNCOVERED]
+        self.state[new] = COVERED
+        self.count[r] += len(new)
 
     def _window_cells(self, idx, a, b, i0, width):
         """(flat cells, robot of each) swept by capsules a-b (K, 2), tested over a ``width``-cell
