@@ -5,6 +5,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -379,3 +380,23 @@ def test_an_unknown_physics_is_a_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "bad.yaml: physics" in err and "did you mean 'kinematic'" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_long_tables_are_streamed_in_row_groups_with_the_same_content(tmp_path):
+    """The series tables are written a row group at a time; how they are split never changes the table."""
+    import pyarrow.parquet as pq
+
+    from navbench.sweep.storage import TRAJECTORY_SCHEMA, write_series
+
+    rng = np.random.default_rng(0)
+    series = [(f"run{i:02d}", rng.random((int(rng.integers(0, 7)), 4))) for i in range(12)]
+    write_series(tmp_path / "one.parquet", series, TRAJECTORY_SCHEMA)
+    write_series(tmp_path / "many.parquet", series, TRAJECTORY_SCHEMA, rows_per_group=5)
+    one, many = pd.read_parquet(tmp_path / "one.parquet"), pd.read_parquet(tmp_path / "many.parquet")
+    assert pq.ParquetFile(tmp_path / "many.parquet").num_row_groups > 3
+    assert one.equals(many) and len(one) == sum(len(a) for _, a in series)
+    expected = np.concatenate([a for _, a in series])
+    assert np.array_equal(many[["t", "x", "y", "theta"]].to_numpy(), expected)
+    assert list(many["run_id"]) == [rid for rid, a in series for _ in range(len(a))]
+    write_series(tmp_path / "empty.parquet", [], TRAJECTORY_SCHEMA)
+    assert pd.read_parquet(tmp_path / "empty.parquet").columns.tolist() == TRAJECTORY_SCHEMA.names

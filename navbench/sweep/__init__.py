@@ -219,9 +219,8 @@ def run_sweep(config_path, out=None, workers=None, resume=False, overwrite=False
             bar.update(len(records))
     finally:
         bar.close()
-    records = [store.load(r.run_id) for r in runs]
-    counts["failed"] = sum(rec.row["status"] != "ok" for rec in records)
-    write_tables(out, records)
+    rows = write_tables(out, store, [r.run_id for r in runs])
+    counts["failed"] = sum(row["status"] != "ok" for row in rows)
     report(out, log=log)
     _write_manifest(out, config, quick, counts, {"name": executor, "workers": pool.workers}, "complete")
     log(f"runs: {counts['computed']} computed, {counts['reused']} reused, {counts['failed']} failed")
@@ -261,7 +260,10 @@ def report(out, log=print):
     atomic_write(out / "paired.csv", lambda tmp: paired.to_csv(tmp, index=False))
     from navbench.sweep.plots import write_plots
 
-    write_plots(out, runs, pd.read_parquet(out / "coverage.parquet"), pd.read_parquet(out / "trajectories.parquet"))
+    def trajectories(run_ids):  # one condition's at a time: the whole table can be large
+        return pd.read_parquet(out / "trajectories.parquet", filters=[("run_id", "in", sorted(run_ids))])
+
+    write_plots(out, runs, pd.read_parquet(out / "coverage.parquet"), trajectories)
     buf = io.StringIO()
     tasks = runs[runs["status"] == "ok"].groupby("condition")["task"].agg(lambda t: set(t.dropna())).to_dict()
     print_study_tables(summary, file=buf, tasks=tasks)

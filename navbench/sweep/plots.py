@@ -33,7 +33,10 @@ def _worlds(out):
 
 
 def write_plots(out, runs, coverage, trajectories):
-    """Write every plot for the runs that succeeded; returns the list of files written."""
+    """Write every plot for the runs that succeeded; returns the list of files written.
+
+    ``trajectories``: the trajectories table, or a function of a set of run ids returning their rows.
+    """
     folder = Path(out) / "plots"
     folder.mkdir(exist_ok=True)
     plt = _pyplot()
@@ -45,7 +48,8 @@ def write_plots(out, runs, coverage, trajectories):
         ids = set(group["run_id"])
         cov = coverage[coverage["run_id"].isin(ids)].merge(group[["run_id", "algorithm"]], on="run_id")
         written.append(_coverage_plot(plt, cov, condition, folder / f"coverage_{slug}.png"))
-        traj = trajectories[trajectories["run_id"].isin(ids)].merge(group[["run_id", "algorithm"]], on="run_id")
+        traj = trajectories(ids) if callable(trajectories) else trajectories[trajectories["run_id"].isin(ids)]
+        traj = traj.merge(group[["run_id", "algorithm"]], on="run_id")
         world = worlds.get(str(group["world_hash"].iloc[0]))
         if world is not None:
             written.append(_trajectory_plot(plt, group, traj, world, condition,

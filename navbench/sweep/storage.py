@@ -14,7 +14,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -61,42 +60,72 @@ class RunStore:
         with np.load(self.parts / f"{run_id}.npz") as z:
             return RunRecord(json.loads(str(z["row"])), z["coverage"], z["trajectory"])
 
+    def row(self, run_id):
+        """A stored run's row (dict), without reading its series."""
+        with np.load(self.parts / f"{run_id}.npz") as z:
+            return json.loads(str(z["row"]))
+
+    def series(self, run_id, key):
+        """A stored run's ``"coverage"`` (T, 2) or ``"trajectory"`` (T, 4) array."""
+        with np.load(self.parts / f"{run_id}.npz") as z:
+            return z[key]
+
     def finished(self):
         """{run_id: status} of every stored run."""
         out = {}
         if self.parts.is_dir():
             for p in self.parts.glob("*.npz"):
                 try:
-                    out[p.stem] = self.load(p.stem).row["status"]
+                    out[p.stem] = self.row(p.stem)["status"]
                 except Exception:  # an unreadable part counts as not done
                     continue
         return out
 
 
-def runs_table(records):
-    """The runs table (one row per run, sorted by run_id) with the fixed schema."""
-    rows = sorted((r.row for r in records), key=lambda row: row["run_id"])
+SERIES_ROWS_PER_GROUP = 1_000_000  #: rows of a long table buffered before they are written as a row group
+
+
+def runs_table(rows):
+    """The runs table (one row per run, sorted by run_id) with the fixed schema, from row dicts."""
+    rows = sorted(rows, key=lambda row: row["run_id"])
     cols = {f.name: [row.get(f.name) for row in rows] for f in RUNS_SCHEMA}
     return pa.Table.from_pydict(cols, schema=RUNS_SCHEMA)
 
 
-def series_table(records, attr, schema):
-    """Long table of a per-run time series (coverage or trajectory), sorted by run_id then t."""
-    parts = []
-    for rec in sorted(records, key=lambda r: r.row["run_id"]):
-        arr = np.asarray(getattr(rec, attr), dtype=float).reshape(-1, len(schema) - 1)
-        if len(arr):
-            frame = pd.DataFrame(arr, columns=schema.names[1:])
-            frame.insert(0, "run_id", rec.row["run_id"])
-            parts.append(frame)
-    frame = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame({n: [] for n in schema.names})
-    return pa.Table.from_pandas(frame, schema=schema, preserve_index=False)
+def _series_chunk(parts, schema):
+    """A long table from (run_id, (T, k) array) parts, in their order."""
+    ids = np.repeat(np.array([run_id for run_id, _ in parts], dtype=object), [len(a) for _, a in parts])
+    values = np.concatenate([a for _, a in parts]) if parts else np.zeros((0, len(schema) - 1))
+    columns = [pa.array(ids, type=pa.string())] + [pa.array(values[:, j]) for j in range(len(schema) - 1)]
+    return pa.Table.from_arrays(columns, schema=schema)
 
 
-def write_tables(folder, records):
-    """Write runs.parquet, coverage.parquet and trajectories.parquet atomically."""
+def write_series(path, series, schema, rows_per_group=SERIES_ROWS_PER_GROUP):
+    """Write a long table (run_id, t, ...) streamed from ``series``: (run_id, (T, k) array) pairs in
+    run_id order, each time-sorted. At most ``rows_per_group`` rows are held at once."""
+    with pq.ParquetWriter(path, schema) as writer:
+        parts, held, written = [], 0, False
+        for run_id, arr in series:
+            arr = np.asarray(arr, dtype=float).reshape(-1, len(schema) - 1)
+            if len(arr):
+                parts.append((run_id, arr))
+                held += len(arr)
+            if held >= rows_per_group:
+                writer.write_table(_series_chunk(parts, schema))
+                parts, held, written = [], 0, True
+        if parts or not written:
+            writer.write_table(_series_chunk(parts, schema))
+
+
+def write_tables(folder, store, run_ids):
+    """Write runs.parquet, coverage.parquet and trajectories.parquet atomically from the stored
+    runs ``run_ids``, streaming the long tables (one run's series in memory at a time, plus a row group)."""
     folder = Path(folder)
-    for name, table in (("runs.parquet", runs_table(records)),
-                        ("coverage.parquet", series_table(records, "coverage", COVERAGE_SCHEMA)),
-                        ("trajectories.parquet", series_table(records, "trajectory", TRAJECTORY_SCHEMA))):
-        atomic_write(folder / name, lambda tmp, t=table: pq.write_table(t, tmp))
+    ids = sorted(run_ids)
+    rows = [store.row(run_id) for run_id in ids]
+    atomic_write(folder / "runs.parquet", lambda tmp: pq.write_table(runs_table(rows), tmp))
+    for name, key, schema in (("coverage.parquet", "coverage", COVERAGE_SCHEMA),
+                              ("trajectories.parquet", "trajectory", TRAJECTORY_SCHEMA)):
+        series = ((run_id, store.series(run_id, key)) for run_id in ids)
+        atomic_write(folder / name, lambda tmp, s=series, sc=schema: write_series(tmp, s, sc))
+    return rows
