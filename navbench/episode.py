@@ -154,8 +154,8 @@ def _run_batch(items, config, dt, physics):
     motion = MotionMetrics(obs["pose"], goals, np.array([ep.goal_tolerance for ep in episodes]), dt)
     coverage = CoverageGrid(worlds, standoff=np.array([ep.standoff for ep in episodes]))
     coverage.update(obs["pose"][:, :2], obs["pose"][:, :2])
-    thresholds = np.array(THRESHOLDS)
-    t_cov = np.full((n, len(thresholds)), np.nan)
+    reached_at = np.array(THRESHOLDS) - 1e-12  # coverage shares that count as reaching each threshold
+    t_cov = np.full((n, len(reached_at)), np.nan)
     failed = np.zeros(n, dtype=bool)
     end_step = np.full(n, -1)
     recorder = _Recorder(episodes, dt)
@@ -168,7 +168,9 @@ def _run_batch(items, config, dt, physics):
         for controller, members in groups.values():
             w, f = controller.act(_subset(obs, members))
             wheels[members] = w
-            failed[members] |= np.asarray(f, dtype=bool) & active[members]
+            f = np.asarray(f, dtype=bool)
+            if f.any():  # rarely: most controllers never fail
+                failed[members] |= f & active[members]
         old = obs["pose"]
         obs = _extend(sim.step(wheels, active), sim, starts, goals)
         k += 1
@@ -176,7 +178,7 @@ def _run_batch(items, config, dt, physics):
         motion.update(old, obs["pose"], obs["contact"], t, active)
         coverage.update(old[:, :2], obs["pose"][:, :2], active)
         frac = coverage.fraction
-        newly = active[:, None] & np.isnan(t_cov) & (frac[:, None] >= thresholds - 1e-12)
+        newly = active[:, None] & np.isnan(t_cov) & (frac[:, None] >= reached_at)
         t_cov[newly] = t
         recorder.sample(k, obs["pose"], frac, active)
         ended = k >= steps

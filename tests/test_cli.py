@@ -142,3 +142,12 @@ def test_start_up_stays_light():
             "assert not heavy, heavy\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_cli_lists_the_engines_tasks_and_physics():
+    """cli.py keeps its own copies (so --help imports nothing heavy); they must not drift."""
+    from navbench import cli
+    from navbench.algorithms.base import TASKS
+    from navbench.world.sim import PHYSICS
+
+    assert cli.TASKS == TASKS and cli.PHYSICS == PHYSICS

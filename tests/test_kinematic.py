@@ -171,3 +171,41 @@ def test_the_default_sub_step_stays_4_ms_whatever_the_control_step():
     assert Simulation([scenario("empty_room")]).physics.substeps == 8
     assert Simulation([scenario("empty_room")], dt=0.25).physics.substeps == 63
     assert Simulation([scenario("empty_room")], dt=0.25, physics="kinematic").physics.substeps == 63
+
+
+def test_sub_steps_too_long_to_stop_at_a_thin_wall_are_refused():
+    with pytest.raises(ValueError, match="sub-steps must be at most"):
+        KinematicPhysics([scenario("empty_room")], 1.0, substeps=2)
+    with pytest.raises(ValueError, match="sub-steps must be at most"):
+        Simulation([scenario("empty_room")], dt=1.0, substeps=1, physics="kinematic")
+
+
+def test_a_start_inside_a_solid_is_refused():
+    from shapely.geometry import box
+
+    world = World(walls=[arena_walls(2.0, 2.0)], obstacles=[box(0.5, 0.5, 1.5, 1.5)], start=(1.0, 1.0, 0.0))
+    with pytest.raises(ValueError, match="starts inside a solid"):
+        KinematicPhysics([world], DT)
+
+
+@pytest.mark.parametrize("start", [(1.62, 1.0, 0.0), (0.5, 0.02, 0.0)])
+def test_a_start_overlapping_a_solid_is_pushed_out(start):
+    """The disc overlaps the wedge's arms, or the wall of the room (its centre just inside)."""
+    tip = np.array([1.8, 1.0])
+    arms = [tip + 1.5 * np.array([-np.cos(a), np.sin(a)]) for a in (np.radians(10), np.radians(-10))]
+    walls = [arena_walls(2.0, 2.0)] + [thin_wall([tuple(tip), tuple(p)], width=0.002) for p in arms]
+    world = World(walls=walls, start=start, name="wedge")
+    phys = KinematicPhysics([world], DT)
+    for _ in range(int(10 / DT)):
+        phys.step(np.array([[-6.28, -6.28]]) if start[0] > 1.0 else np.array([[6.28, 6.28]]))
+    assert world.clearance(phys.poses[:, :2])[0] >= BODY_RADIUS - 1e-9
+    assert phys.clear[0]
+
+
+def test_a_centre_exactly_on_a_wall_is_pushed_back_to_the_side_it_came_from():
+    phys = KinematicPhysics([scenario("empty_room")], DT)
+    phys.poses[0, :2] = (0.5, 0.0)  # on the inner face of the bottom wall, coming from y = 0.04
+    phys.clearance[0] = -1.0
+    phys._resolve(np.array([0]), np.array([[0.5, 0.04]]))
+    assert phys.poses[0, :2] == pytest.approx((0.5, BODY_RADIUS), abs=1e-8)
+    assert phys.contact[0] and phys.clear[0]

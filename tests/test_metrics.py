@@ -195,3 +195,12 @@ def test_coverage_grid_marks_exactly_the_cells_its_dense_twin_marks(batch, activ
         assert np.array_equal(covered, expected)
         assert grid.count[b] == expected.sum() > 0
         assert jump > 0.1 or expected.sum() < coverable.sum()  # small steps leave cells uncovered
+
+
+def test_a_nan_move_marks_nothing_alone_or_in_a_batch():
+    """A diverged robot's run is reported as such later; its coverage update must not raise first."""
+    grid = CoverageGrid([scenario("empty_room")] * 2)
+    with np.errstate(invalid="ignore"):
+        for active in ([True, False], [True, True]):
+            grid.update(np.array([[np.nan, 1.0], [1.0, 1.0]]), np.array([[1.0, 1.0], [1.0, 1.0]]), np.array(active))
+    assert grid.count[0] == 0 and grid.count[1] > 0

@@ -366,6 +366,10 @@ def test_a_configs_control_step_and_physics_reach_the_engine(tmp_path, extra, dt
     (run,), (default_run,) = expand(changed), expand(plain)
     assert (run.dt, run.physics) == (dt, physics) and run.run_id != default_run.run_id
     assert changed.hash != plain.hash and "physics" not in plain.resolved
+    from navbench.sweep.config import run_identity
+
+    identity = run_identity(run.algorithm, run.world, None, 0, 40.0, changed)
+    assert ("substep_s" in identity) == (dt != 0.032)  # runs at other steps once ran at 32 ms: never reused
     (record,) = run_batch([run])
     direct = run_episode(Episode(algorithm, scenario("dense"), duration=40.0, dt=dt, physics=physics))
     assert record.row["path_length_m"] == direct.metrics["path_length_m"]

@@ -42,7 +42,7 @@ def coverable_region(world, standoff=0.02, radius=BODY_RADIUS):
 
 
 _MASKS = {}  # (world hash, standoff, resolution, radius) -> mask; worlds repeat across runs
-_MASK_CACHE_SIZE = 128  # masks of 5 m x 5 m rooms take 250 kB each
+_MASK_CACHE_BYTES = 64 * 2**20  # a 5 m x 5 m room's mask takes 250 kB (the vacuum sweep has 41 rooms)
 
 
 def coverable_mask(world, standoff=0.02, resolution=0.01, radius=BODY_RADIUS):
@@ -53,9 +53,10 @@ def coverable_mask(world, standoff=0.02, resolution=0.01, radius=BODY_RADIUS):
     """
     key = (world.hash, float(standoff), float(resolution), float(radius))
     if key not in _MASKS:
-        if len(_MASKS) >= _MASK_CACHE_SIZE:
-            _MASKS.pop(next(iter(_MASKS)))
-        _MASKS[key] = _coverable_mask(world, standoff, resolution, radius)
+        entry = _coverable_mask(world, standoff, resolution, radius)
+        while _MASKS and sum(m.nbytes for m, *_ in _MASKS.values()) + entry[0].nbytes > _MASK_CACHE_BYTES:
+            _MASKS.pop(next(iter(_MASKS)))  # the oldest first
+        _MASKS[key] = entry
     mask, x0, y0, res = _MASKS[key]
     return mask.copy(), x0, y0, res
 
@@ -142,8 +143,10 @@ class CoverageGrid:
         if len(idx) == 0:
             return
         if len(idx) == 1:
-            self._update_one(int(idx[0]), *p0[idx[0]].tolist(), *p1[idx[0]].tolist())
-            return
+            move = p0[idx[0]].tolist() + p1[idx[0]].tolist()
+            if all(map(math.isfinite, move)):  # else the batched path below marks nothing
+                self._update_one(int(idx[0]), *move)
+                return
         a, b = p0[idx], p1[idx]
         org = self.origins[idx]
         i0 = np.floor((np.minimum(a, b) - self.radius - org) / self.res).astype(np.int64)  # (K, 2) x, y cells

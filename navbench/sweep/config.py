@@ -24,6 +24,8 @@ from navbench.hints import did_you_mean
 from navbench.world import World, WorldError, random_world
 from navbench.world.generate import MAX_SIDE
 from navbench.world.scenarios import SCENARIOS
+from navbench.world.epuck import CONTROL_STEP
+from navbench.world.kinematic import SUBSTEP
 from navbench.world.sim import PHYSICS
 
 DEFAULT_PHYSICS = PHYSICS[0]
@@ -446,4 +448,6 @@ def run_identity(algorithm, world, world_seed, seed, duration, config):
         "dt": config.dt, "goal_tolerance": config.goal_tolerance, "noise": config.noise,
         "standoff": config.standoff, "trajectory_hz": config.trajectory_hz, "sensors": config.sensors,
         **({"physics": config.physics} if config.physics != DEFAULT_PHYSICS else {}),
+        # before sub-steps followed dt, runs of other control steps ran at 32 ms: new ids, never reused
+        **({"substep_s": SUBSTEP} if config.dt != CONTROL_STEP else {}),
     }

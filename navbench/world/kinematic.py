@@ -72,6 +72,12 @@ class KinematicPhysics:
         self.substeps = int(substeps) if substeps is not None else max(1, math.ceil(self.dt / SUBSTEP - 1e-9))
         self.dt_sub = self.dt / self.substeps
         top_speed = WHEEL_RADIUS * MAX_WHEEL_SPEED  # m/s, no drive makes the body faster
+        if top_speed * self.dt_sub > 0.5 * BODY_RADIUS:  # a move longer than that could pass a thin wall
+            raise ValueError(f"kinematic sub-steps must be at most {0.5 * BODY_RADIUS / top_speed:.3f} s, "
+                             f"got {self.dt_sub:g} s ({self.substeps} per {self.dt:g} s step)")
+        for b, w in enumerate(worlds):
+            if w.inside_solid(np.array([w.start[:2]]))[0]:  # boundaries are what is tested: start outside
+                raise ValueError(f"world {b} ({w.name}): the robot starts inside a solid")
         self.group = max(1, int(0.5 * BODY_RADIUS / (top_speed * self.dt_sub)))  # sub-steps per contact check
         self.max_dv = MAX_DRIVE_FORCE * self.dt_sub / BODY_MASS
         self.max_dw = MAX_DRIVE_TORQUE * self.dt_sub / INERTIA
@@ -79,8 +85,10 @@ class KinematicPhysics:
         self.velocity = np.zeros((len(self.poses), 3))
         self.contact = np.zeros(len(self.poses), dtype=bool)
         self.clearance = np.full(len(self.poses), -np.inf)  # m the body may move before it must be checked
-        everyone = np.arange(len(self.poses))
-        self._resolve(everyone, self.poses[:, :2].copy())
+        # the disc overlaps no solid; a start that does is pushed out as far as it goes (and never sent back)
+        self.clear = np.zeros(len(self.poses), dtype=bool)
+        self._resolve(np.arange(len(self.poses)), self.poses[:, :2].copy())
+        self.contact[:] = False  # as the pymunk backend: no contact before the first step
 
     def step(self, wheels, active=None):
         """Advance the worlds with ``active`` True (default all) one control step; returns clamped wheels."""
@@ -117,7 +125,8 @@ class KinematicPhysics:
 
     def _resolve(self, idx, start):
         """Project the discs of robots ``idx`` out of the solids they overlap; ``start`` (K, 2):
-        where their move began (a valid place to go back to). Updates contact and clearance."""
+        where their move began (where a robot that cannot be pushed out goes back to, if it
+        was clear there). Updates contact, clearance and clear."""
         self.clearance[idx] -= np.hypot(*(self.poses[idx, :2] - start).T)
         self.contact[idx] = False
         check = idx[self.clearance[idx] <= CONTACT_SKIN]  # the others cannot touch anything yet
@@ -126,14 +135,14 @@ class KinematicPhysics:
         origin = start[np.searchsorted(idx, check)]  # (M, 2) where each checked move began
         gathered = self.poses[check, :2]  # (M, 2) where the broad phase looked
         pairs = _Pairs(self.geometry, gathered, check)
-        owner, nx, ny, gap = pairs.gaps(gathered, None)
+        owner, nx, ny, gap, unsided = pairs.gaps(gathered, None)
         self._note_clearance(check, owner, gap)
         pushed = np.zeros(len(check), dtype=bool)
         for _ in range(MAX_PUSHES):
             deep = gap < 0.0
             if not deep.any():
                 break
-            robot, nx, ny, depth = _deepest(owner[deep], nx[deep], ny[deep], gap[deep],
+            robot, nx, ny, depth = _deepest(owner[deep], nx[deep], ny[deep], gap[deep], unsided[deep],
                                             self.poses[check, :2] - origin)
             rows = check[robot]
             self.poses[rows, 0] += nx * (depth + SKIN)
@@ -142,16 +151,19 @@ class KinematicPhysics:
             self.velocity[rows, 0] -= into * nx
             self.velocity[rows, 1] -= into * ny
             pushed[robot] = True
-            owner, nx, ny, gap = pairs.gaps(self.poses[check, :2], robot)
+            owner, nx, ny, gap, unsided = pairs.gaps(self.poses[check, :2], robot)
         # still overlapping, or pushed beyond what the broad phase saw: back to the start of the move
+        # if that was clear (else the robot stays where the pushes left it, to try again next move)
         stuck = np.zeros(len(check), dtype=bool)
         stuck[owner[gap < 0.0]] = True
         shift = self.poses[check, :2] - gathered
         stuck |= np.hypot(shift[:, 0], shift[:, 1]) > raycast.GRID_REACH - BODY_RADIUS
-        if stuck.any():
-            rows = check[stuck]
-            self.poses[rows, :2] = origin[stuck]
+        back = stuck & self.clear[check]
+        if back.any():
+            rows = check[back]
+            self.poses[rows, :2] = origin[back]
             self.velocity[rows, :2] = 0.0
+        self.clear[check] = ~stuck | back
         self.contact[check[pushed]] = True
         self.clearance[check[pushed]] = 0.0  # checked again after any move
 
@@ -173,9 +185,10 @@ class _Pairs:
         self.circles = geometry.circles[circs]
 
     def gaps(self, centres, robots=None):
-        """(owner (P,), nx, ny, gap) of the pairs of ``robots`` (indices into ``centres`` (K, 2),
-        default all): the unit normal (nx, ny) from each solid to the centre and the gap (m,
-        negative when the disc overlaps the solid)."""
+        """(owner (P,), nx, ny, gap, unsided) of the pairs of ``robots`` (indices into ``centres``
+        (K, 2), default all): the unit normal (nx, ny) from each solid to the centre, the gap
+        (m, negative when the disc overlaps the solid), and True where a centre lies exactly on
+        a segment, whose normal is then its perpendicular on either side (NaN on a circle's centre)."""
         seg = None if robots is None else np.flatnonzero(np.isin(self.seg_owner, robots))
         circ = None if robots is None else np.flatnonzero(np.isin(self.circ_owner, robots))
         so = self.seg_owner if seg is None else self.seg_owner[seg]
@@ -190,22 +203,32 @@ class _Pairs:
         dist = np.hypot(dx, dy)
         gap = dist - BODY_RADIUS - np.concatenate([np.zeros(len(so)), c[:, 2]])
         with np.errstate(invalid="ignore", divide="ignore"):
-            dx, dy = dx / dist, dy / dist  # NaN where a centre lies on a solid's boundary (see _deepest)
-        return owner, dx, dy, gap
+            dx, dy = dx / dist, dy / dist  # NaN where a centre lies on a solid's boundary
+        unsided = np.zeros(len(owner), dtype=bool)  # a segment's perpendicular, its side still open
+        on_segment = np.flatnonzero(dist[: len(so)] == 0.0)
+        if len(on_segment):
+            ex, ey = s[on_segment, 2] - s[on_segment, 0], s[on_segment, 3] - s[on_segment, 1]
+            length = np.maximum(np.hypot(ex, ey), 1e-300)
+            dx[on_segment], dy[on_segment] = -ey / length, ex / length
+            unsided[on_segment] = True
+        return owner, dx, dy, gap, unsided
 
 
-def _deepest(owner, nx, ny, gap, motion):
-    """The deepest overlap of each robot among pairs (owner, unit normal (nx, ny), gap < 0):
-    (robots, nx, ny, depth > 0). A normal left undefined (a centre exactly on a boundary)
-    points back along the robot's ``motion`` (K, 2), or along +x if it did not move."""
+def _deepest(owner, nx, ny, gap, unsided, motion):
+    """The deepest overlap of each robot among pairs (owner, unit normal (nx, ny), gap < 0,
+    unsided): (robots, nx, ny, depth > 0). An unsided normal (a centre exactly on a segment)
+    takes the side the robot came from (its ``motion`` (K, 2) reversed); a centre exactly on a
+    circle's centre is pushed back along the reversed motion, or along +x if it did not move."""
     order = np.lexsort((gap, owner))
     first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]]
     robot, nx, ny = owner[first], nx[first], ny[first]
+    back = -motion[robot]
+    flip = unsided[first] & (back[:, 0] * nx + back[:, 1] * ny < 0.0)
+    nx[flip], ny[flip] = -nx[flip], -ny[flip]
     bad = ~np.isfinite(nx)
     if bad.any():
-        back = -motion[robot[bad]]
-        length = np.hypot(back[:, 0], back[:, 1])
+        length = np.hypot(back[bad, 0], back[bad, 1])
         safe = length > 0.0
-        nx[bad] = np.where(safe, back[:, 0] / np.where(safe, length, 1.0), 1.0)
-        ny[bad] = np.where(safe, back[:, 1] / np.where(safe, length, 1.0), 0.0)
+        nx[bad] = np.where(safe, back[bad, 0] / np.where(safe, length, 1.0), 1.0)
+        ny[bad] = np.where(safe, back[bad, 1] / np.where(safe, length, 1.0), 0.0)
     return robot, nx, ny, -gap[first]

@@ -30,8 +30,8 @@ import numpy as np
 
 from navbench.world import epuck, raycast
 from navbench.world import sensors as sensors_mod
-from navbench.world.noise import NormalBlock, Streams, normal_at
 from navbench.world.kinematic import SUBSTEP, KinematicPhysics
+from navbench.world.noise import NormalBlock, Streams, normal_at
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
@@ -49,7 +49,7 @@ class Simulation:
         hash and seed; default 0 for all
     sensors : :class:`SensorConfig`
     dt : control step, s (Webots e-puck: 0.032)
-    substeps : pymunk sub-steps per control step; default: enough for sub-steps of at
+    substeps : physics sub-steps per control step; default: enough for sub-steps of at
         most :data:`navbench.world.kinematic.SUBSTEP` (4 ms, 8 at 32 ms: < 0.5 mm penetration)
     physics : ``"pymunk"`` (:class:`BatchPhysics`, rigid bodies) or ``"kinematic"``
         (:class:`navbench.world.kinematic.KinematicPhysics`, pure NumPy, no inertia)
