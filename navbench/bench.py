@@ -277,12 +277,14 @@ def sweep_result(config_path, quick=True, workers=None):
 
 
 class _PeakMemory:
-    """Peak resident memory (MB) of this process and, polled every 0.5 s, of its child processes (Linux)."""
+    """Peak resident memory (MB) of this process and of its child processes while the block runs,
+    polled every 0.5 s (Linux; elsewhere this process's peak over its whole life)."""
 
     def __enter__(self):
         import threading
 
         self.workers_mb = 0.0
+        self.self_mb, self._self_polled = 0.0, False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
         self._thread.start()
@@ -291,12 +293,22 @@ class _PeakMemory:
     def __exit__(self, *exc):
         self._stop.set()
         self._thread.join()
-        self.self_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
+        if not self._self_polled:  # no /proc: the whole life of this process (kB on Linux)
+            self.self_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         return False
 
     def _poll(self):
+        """Peak resident memory of the children (their high-water marks) and of this process while
+        the block runs (its resident size, polled: its high-water mark would count earlier work)."""
         me = str(os.getpid())
         while not self._stop.wait(0.5):
+            try:
+                with open("/proc/self/status") as f:
+                    rss = next((line.split()[1] for line in f if line.startswith("VmRSS:")), None)
+                if rss is not None:
+                    self.self_mb, self._self_polled = max(self.self_mb, int(rss) / 1024), True
+            except OSError:
+                pass
             for pid in (p for p in os.listdir("/proc") if p.isdigit()) if os.path.isdir("/proc") else ():
                 try:
                     with open(f"/proc/{pid}/stat") as f:
