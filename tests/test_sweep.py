@@ -404,3 +404,19 @@ def test_long_tables_are_streamed_in_row_groups_with_the_same_content(tmp_path):
     assert list(many["run_id"]) == [rid for rid, a in series for _ in range(len(a))]
     write_series(tmp_path / "empty.parquet", [], TRAJECTORY_SCHEMA)
     assert pd.read_parquet(tmp_path / "empty.parquet").columns.tolist() == TRAJECTORY_SCHEMA.names
+
+
+def test_one_conditions_series_are_read_in_batches_with_the_same_rows(tmp_path):
+    from navbench.sweep.storage import TRAJECTORY_SCHEMA, read_series, write_series
+
+    rng = np.random.default_rng(1)
+    series = [(f"run{i:02d}", rng.random((int(rng.integers(0, 9)), 4))) for i in range(40)]
+    write_series(tmp_path / "t.parquet", series, TRAJECTORY_SCHEMA, rows_per_group=16)
+    full = pd.read_parquet(tmp_path / "t.parquet")
+    wanted = {f"run{i:02d}" for i in range(0, 40, 3)} | {"not-a-run"}
+    got = read_series(tmp_path / "t.parquet", wanted, batch_rows=5)
+    expected = full[full["run_id"].isin(wanted)].reset_index(drop=True)
+    assert isinstance(got["run_id"].dtype, pd.CategoricalDtype)
+    assert got["run_id"].astype(str).tolist() == expected["run_id"].tolist()
+    assert np.array_equal(got[["t", "x", "y", "theta"]].to_numpy(), expected[["t", "x", "y", "theta"]].to_numpy())
+    assert read_series(tmp_path / "t.parquet", {"none"}).empty

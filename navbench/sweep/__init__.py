@@ -22,7 +22,7 @@ from navbench.sweep.grid_sweep import GridConfig
 from navbench.sweep.executors import EXECUTORS, ExecutorError, default_workers, make_batches
 from navbench.sweep.runner import run_batch
 from navbench.fileio import atomic_write
-from navbench.sweep.storage import RunStore, write_tables
+from navbench.sweep.storage import RunStore, read_series, write_tables
 
 #: Simulated robot-seconds per wall-clock second per core, measured on the 2-core development machine
 #: (IR sensors, 16 worlds in a batch); a lidar costs about three times more.
@@ -260,8 +260,8 @@ def report(out, log=print):
     atomic_write(out / "paired.csv", lambda tmp: paired.to_csv(tmp, index=False))
     from navbench.sweep.plots import write_plots
 
-    def trajectories(run_ids):  # one condition's at a time: the whole table can be large
-        return pd.read_parquet(out / "trajectories.parquet", filters=[("run_id", "in", sorted(run_ids))])
+    def trajectories(run_ids):  # one condition's at a time, read in batches: the whole table can be large
+        return read_series(out / "trajectories.parquet", run_ids)
 
     write_plots(out, runs, pd.read_parquet(out / "coverage.parquet"), trajectories)
     buf = io.StringIO()

@@ -49,7 +49,8 @@ def write_plots(out, runs, coverage, trajectories):
         cov = coverage[coverage["run_id"].isin(ids)].merge(group[["run_id", "algorithm"]], on="run_id")
         written.append(_coverage_plot(plt, cov, condition, folder / f"coverage_{slug}.png"))
         traj = trajectories(ids) if callable(trajectories) else trajectories[trajectories["run_id"].isin(ids)]
-        traj = traj.merge(group[["run_id", "algorithm"]], on="run_id")
+        algorithm_of = dict(zip(group["run_id"], group["algorithm"]))
+        traj = traj.assign(algorithm=traj["run_id"].map(algorithm_of))  # a categorical run_id maps per category
         world = worlds.get(str(group["world_hash"].iloc[0]))
         if world is not None:
             written.append(_trajectory_plot(plt, group, traj, world, condition,

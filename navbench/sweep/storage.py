@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from navbench.fileio import atomic_write
@@ -82,7 +83,7 @@ class RunStore:
         return out
 
 
-SERIES_ROWS_PER_GROUP = 1_000_000  #: rows of a long table buffered before they are written as a row group
+SERIES_ROWS_PER_GROUP = 1 << 17  #: rows of a long table per row group (what a reader decodes at once)
 
 
 def runs_table(rows):
@@ -115,6 +116,21 @@ def write_series(path, series, schema, rows_per_group=SERIES_ROWS_PER_GROUP):
                 parts, held, written = [], 0, True
         if parts or not written:
             writer.write_table(_series_chunk(parts, schema))
+
+
+def read_series(path, run_ids, batch_rows=1 << 16):
+    """The rows of a long table (run_id, t, ...) whose run_id is in ``run_ids``, as a DataFrame
+    with a categorical run_id, read ``batch_rows`` at a time (the whole table can be large)."""
+    wanted = pa.array(sorted(run_ids), type=pa.string())
+    file = pq.ParquetFile(path, read_dictionary=["run_id"], pre_buffer=False)
+    parts = []
+    for batch in file.iter_batches(batch_size=batch_rows, use_threads=False):
+        ids = batch.column("run_id")  # dictionary-encoded: each run's id is tested once
+        keep = pc.take(pc.is_in(ids.dictionary, value_set=wanted), ids.indices)
+        parts.append(pa.Table.from_batches([batch.filter(keep)]).unify_dictionaries())
+    if not parts:
+        return file.schema_arrow.empty_table().to_pandas()
+    return pa.concat_tables(parts, promote_options="permissive").unify_dictionaries().combine_chunks().to_pandas()
 
 
 def write_tables(folder, store, run_ids):
