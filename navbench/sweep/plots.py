@@ -35,7 +35,7 @@ def _worlds(out):
 def write_plots(out, runs, coverage, trajectories):
     """Write every plot for the runs that succeeded; returns the list of files written.
 
-    ``trajectories``: the trajectories table, or a function of a set of run ids returning their rows.
+    ``trajectories``: a function of a set of run ids returning their rows of the trajectories table.
     """
     folder = Path(out) / "plots"
     folder.mkdir(exist_ok=True)
@@ -48,7 +48,7 @@ def write_plots(out, runs, coverage, trajectories):
         ids = set(group["run_id"])
         cov = coverage[coverage["run_id"].isin(ids)].merge(group[["run_id", "algorithm"]], on="run_id")
         written.append(_coverage_plot(plt, cov, condition, folder / f"coverage_{slug}.png"))
-        traj = trajectories(ids) if callable(trajectories) else trajectories[trajectories["run_id"].isin(ids)]
+        traj = trajectories(ids)
         algorithm_of = dict(zip(group["run_id"], group["algorithm"]))
         traj = traj.assign(algorithm=traj["run_id"].map(algorithm_of))  # a categorical run_id maps per category
         world = worlds.get(str(group["world_hash"].iloc[0]))

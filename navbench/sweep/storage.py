@@ -20,7 +20,6 @@ import pyarrow.parquet as pq
 
 from navbench.fileio import atomic_write
 from navbench.metrics.coverage import THRESHOLDS
-from navbench.sweep.runner import RunRecord
 
 COVERAGE_COLUMNS = [f"t_cov_{int(round(t * 100))}" for t in THRESHOLDS]
 RUNS_SCHEMA = pa.schema(
@@ -56,10 +55,6 @@ class RunStore:
         np.savez(buf, row=np.array(json.dumps(record.row)), coverage=record.coverage, trajectory=record.trajectory)
         data = buf.getvalue()
         atomic_write(self.parts / f"{record.row['run_id']}.npz", lambda tmp: Path(tmp).write_bytes(data))
-
-    def load(self, run_id):
-        with np.load(self.parts / f"{run_id}.npz") as z:
-            return RunRecord(json.loads(str(z["row"])), z["coverage"], z["trajectory"])
 
     def row(self, run_id):
         """A stored run's row (dict), without reading its series."""
@@ -127,7 +122,7 @@ def read_series(path, run_ids, batch_rows=1 << 16):
     for batch in file.iter_batches(batch_size=batch_rows, use_threads=False):
         ids = batch.column("run_id")  # dictionary-encoded: each run's id is tested once
         keep = pc.take(pc.is_in(ids.dictionary, value_set=wanted), ids.indices)
-        parts.append(pa.Table.from_batches([batch.filter(keep)]).unify_dictionaries())
+        parts.append(pa.Table.from_batches([batch.filter(keep)]))
     if not parts:
         return file.schema_arrow.empty_table().to_pandas()
     return pa.concat_tables(parts, promote_options="permissive").unify_dictionaries().combine_chunks().to_pandas()

@@ -46,6 +46,11 @@ SKIN = 1e-9  #: m, a projected disc ends this far outside the solid (so rounding
 CONTACT_SKIN = 2e-4  #: m, a solid this close counts as a contact (pymunk's collision slop)
 
 
+def default_substeps(dt):
+    """Sub-steps of one ``dt`` s control step, none longer than :data:`SUBSTEP` (8 at 32 ms)."""
+    return max(1, math.ceil(dt / SUBSTEP - 1e-9))
+
+
 def chord_velocities(v, w, angle, dt):
     """Velocity (vx, vy) m/s along the chord of each arc of forward speed ``v`` (K,) m/s and
     yaw rate ``w`` (K,) rad/s over ``dt`` s from heading ``angle`` (K,) rad: a body moving
@@ -69,7 +74,7 @@ class KinematicPhysics:
         self.geometry = geometry if geometry is not None else raycast.BatchGeometry.from_arrays(
             [(w.segments, w.circles) for w in worlds])
         self.dt = float(dt)
-        self.substeps = int(substeps) if substeps is not None else max(1, math.ceil(self.dt / SUBSTEP - 1e-9))
+        self.substeps = int(substeps) if substeps is not None else default_substeps(self.dt)
         self.dt_sub = self.dt / self.substeps
         top_speed = WHEEL_RADIUS * MAX_WHEEL_SPEED  # m/s, no drive makes the body faster
         if top_speed * self.dt_sub > 0.5 * BODY_RADIUS:  # a move longer than that could pass a thin wall

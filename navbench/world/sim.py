@@ -24,18 +24,16 @@ key            shape      unit    meaning
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from navbench.world import epuck, raycast
 from navbench.world import sensors as sensors_mod
-from navbench.world.kinematic import SUBSTEP, KinematicPhysics
+from navbench.world.kinematic import KinematicPhysics, default_substeps
 from navbench.world.noise import NormalBlock, Streams, normal_at
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
-DEFAULT_SUBSTEPS = 8  #: physics sub-steps per 32 ms control step
+DEFAULT_SUBSTEPS = default_substeps(epuck.CONTROL_STEP)  #: physics sub-steps per 32 ms control step (8)
 PHYSICS = ("pymunk", "kinematic")  #: the physics backends
 
 
@@ -68,7 +66,7 @@ class Simulation:
         self.config = sensors
         self.dt = float(dt)
         if substeps is None:
-            substeps = max(1, math.ceil(self.dt / SUBSTEP - 1e-9))
+            substeps = default_substeps(self.dt)
         self.geometry = raycast.BatchGeometry.from_arrays([(w.segments, w.circles) for w in self.worlds])
         if physics == "kinematic":
             self.physics = KinematicPhysics(self.worlds, self.dt, int(substeps), self.geometry)
