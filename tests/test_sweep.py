@@ -200,11 +200,12 @@ def test_a_sweep_killed_with_sigkill_resumes_to_the_same_tables(reference, tmp_p
            "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
-    while time.time() < deadline and len(list((killed / ".runs").glob("*.npz"))) < 1:
+    finished = lambda: len(list((killed / ".runs").glob("[!.]*.npz")))  # a killed write leaves a hidden .tmp
+    while time.time() < deadline and finished() < 1:
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    stored = len(list((killed / ".runs").glob("*.npz")))
+    stored = finished()
     assert 1 <= stored < 12, "the kill must land mid-sweep"
     assert not (killed / "runs.parquet").exists()
     resumed = subprocess.run(cmd + ["--resume"], capture_output=True, text=True)

@@ -70,7 +70,7 @@ class RunStore:
         """{run_id: status} of every stored run."""
         out = {}
         if self.parts.is_dir():
-            for p in self.parts.glob("*.npz"):
+            for p in self.parts.glob("[!.]*.npz"):  # not the hidden temporary of a write cut short
                 try:
                     out[p.stem] = self.row(p.stem)["status"]
                 except Exception:  # an unreadable part counts as not done
