@@ -19,7 +19,7 @@ Scenarios (all sensors at the 32 ms control rate):
 4. ``sweep``: a sweep config run end to end (``configs/vacuum.yaml``,
    ``--quick`` by default): wall time, real-time factor, peak memory per worker.
 5. kernels: physics, lidar, IR, ground, coverage, controller and RNG alone, at
-   batch 1 and 64, on the states of a short run of scenario 1 or 3.
+   batch 1 and 64, each replaying the same steps of scenario 1, 2 or 3's own run.
 6. backends: scenario 3 at 64 and 1,024 worlds on the pymunk and on the
    kinematic backend (:mod:`navbench.world.kinematic`), timed in alternation.
 """
@@ -145,23 +145,32 @@ class _Controllers:
         return wheels
 
 
-def _recorded_states(name, batch, n_steps=60):
-    """A short run of scenario ``name`` cut to ``batch`` worlds: the simulation, controllers and poses."""
-    from navbench.algorithms import registry
-    from navbench.episode import _sensor_config
-    from navbench.world.sim import Simulation
+class _Recording:
+    """A run of scenario ``name`` cut to ``batch`` worlds, ``n_steps`` control steps long, stepped as
+    the episode loop steps it: every step's observation, wheel speeds and poses, for kernels to replay."""
 
-    episodes = scenario_episodes(name, n_steps)[:batch]
-    config = _sensor_config(registry.get(episodes[0].algorithm)({}), True)
-    sim = Simulation([ep.world for ep in episodes], seeds=[ep.seed for ep in episodes], sensors=config)
-    obs = _observation(sim)
-    controllers = _Controllers(episodes, obs)
-    poses = [sim.physics.poses.copy()]
-    for _ in range(n_steps):
-        sim.step(controllers.act(obs))
-        obs = _observation(sim)
-        poses.append(sim.physics.poses.copy())
-    return sim, controllers, obs, np.array(poses)
+    def __init__(self, name, batch, n_steps):
+        from navbench.algorithms import registry
+        from navbench.episode import _sensor_config
+
+        self.episodes = scenario_episodes(name, n_steps)[:batch]
+        self.config = _sensor_config(registry.get(self.episodes[0].algorithm)({}), True)
+        self.sim = sim = self.simulation()
+        self.observations = [_observation(sim)]
+        controllers = _Controllers(self.episodes, self.observations[0])
+        self.wheels, self.poses = [], [sim.physics.poses.copy()]
+        for _ in range(n_steps):
+            self.wheels.append(controllers.act(self.observations[-1]))
+            sim.step(self.wheels[-1])
+            self.observations.append(_observation(sim))
+            self.poses.append(sim.physics.poses.copy())
+
+    def simulation(self):
+        """A fresh simulation of the recorded worlds at their start."""
+        from navbench.world.sim import Simulation
+
+        return Simulation([ep.world for ep in self.episodes], seeds=[ep.seed for ep in self.episodes],
+                          sensors=self.config, physics=self.episodes[0].physics)
 
 
 def _observation(sim):
@@ -171,63 +180,100 @@ def _observation(sim):
     return obs
 
 
-def kernel_times(name, batch, repeats=3, inner=50):
-    """Seconds per call of each kernel of scenario ``name`` at ``batch`` worlds (median of repeats)."""
+def _replay_time(setup, replay, repeats):
+    """Median seconds of ``replay(setup())`` over ``repeats`` calls, ``setup`` not timed."""
+    times = []
+    for _ in range(repeats):
+        state = setup()
+        t0 = time.perf_counter()
+        replay(state)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def kernel_times(name, batch, n_steps, repeats=3):
+    """Seconds per control step of each kernel of scenario ``name`` at ``batch`` worlds, each kernel
+    alone replaying the same ``n_steps`` steps of the scenario's own run (median of ``repeats``).
+
+    Physics steps from the start with the recorded wheel speeds (and must retrace the run), the
+    controllers act on the recorded observations from a fresh reset (and must give the recorded wheel
+    speeds), the sensors and the coverage grid work at the recorded poses, and the RNG draws the
+    noise of the recorded steps; the sensors' noise is drawn beforehand.
+    """
     from navbench.metrics.coverage import CoverageGrid
     from navbench.world import raycast
     from navbench.world import sensors as sensors_mod
     from navbench.world.noise import normal, normal_at
 
-    sim, controller, obs, poses = _recorded_states(name, batch)
-    cfg = sim.config
+    run = _Recording(name, batch, n_steps)
+    sim, cfg, poses, obs = run.sim, run.config, run.poses, run.observations
     idx = np.arange(batch)
-    pose = sim.physics.poses.copy()
     geometry, lines, line_world, floor, _ = sim._subset(idx)
-    fan = raycast.FanCaster(geometry, cfg.lidar_beams, cfg.lidar_fov, cfg.lidar_range)
-    wheels = controller.act(obs)
-    noise = sim._noise(idx)
-    hits = np.flatnonzero(obs["lidar"] < cfg.lidar_range) if cfg.lidar else None  # the beams that draw noise
-    lidar_normals = normal(sim.streams.keys("lidar"), 0, cfg.lidar_beams) if cfg.lidar else None  # (B, n)
-    coverage = CoverageGrid(sim.worlds)
-    pairs = [(poses[k, :, :2], poses[k + 1, :, :2]) for k in range(len(poses) - 1)]
+    steps = range(1, n_steps + 1)  # the loop observes after each step
+    noise = {k: sim._normals.draw(k, idx) for k in steps} if sim._normals is not None else {}
+    lidar_keys = sim.streams.keys("lidar") if cfg.lidar else None
+    lidar_normals = {k: normal(lidar_keys, k, cfg.lidar_beams).ravel() for k in steps} if cfg.lidar else {}
+    hits = {k: np.flatnonzero(obs[k]["lidar"] < cfg.lidar_range) for k in steps} if cfg.lidar else {}
 
-    def loop(fn):
-        return lambda: [fn(k) for k in range(inner)]
+    def physics(state):
+        for wheels in run.wheels:
+            state.step(wheels)
+        if not np.array_equal(state.poses, poses[-1]):
+            raise RuntimeError("the physics replay did not retrace the recorded run")
+
+    def controller(state):
+        for k in range(n_steps):
+            if not np.array_equal(state.act(obs[k]), run.wheels[k]):
+                raise RuntimeError("the controller replay did not repeat the recorded wheel speeds")
 
     def ir(_):
-        origins, angles = sensors_mod.ir_rays(pose)
-        dist = raycast.cast_rays_batch(sim.geometry, pose[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
-                                       sensors_mod.IR_REACH)
-        sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"])
+        for k in steps:
+            origins, angles = sensors_mod.ir_rays(poses[k])
+            dist = raycast.cast_rays_batch(sim.geometry, poses[k][:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
+                                           sensors_mod.IR_REACH)
+            sensors_mod.ir_values(dist, cfg.ir_noise * noise[k]["ir"])
 
     def ground(_):
-        points = sensors_mod.body_to_world(pose, epuck.GROUND_POSITIONS)
-        refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
-        sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"])
+        for k in steps:
+            points = sensors_mod.body_to_world(poses[k], epuck.GROUND_POSITIONS)
+            refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
+            sensors_mod.ground_values(refl, cfg.ground_noise * noise[k]["ground"])
 
-    def lidar(k):  # along the recorded run, so the caster gathers candidates as often as in a run
-        p = poses[k % len(poses)]
-        ranges = fan.cast(p[:, :2], p[:, 2])
-        sensors_mod.lidar_ranges(ranges, cfg.lidar_range, lambda flat: lidar_normals.ravel()[flat], cfg.lidar_noise)
+    def lidar(fan):
+        for k in steps:
+            ranges = fan.cast(poses[k][:, :2], poses[k][:, 2])
+            sensors_mod.lidar_ranges(ranges, cfg.lidar_range, lidar_normals[k].__getitem__, cfg.lidar_noise)
 
-    def rng(k):  # every sensor's noise of one step (lidar: the beams that hit in the recorded state)
-        if sim._normals is not None:
-            sim._normals.draw(k, idx)
-        if cfg.lidar:
-            normal_at(sim.streams.keys("lidar"), k, cfg.lidar_beams, hits)
+    def coverage(grid):
+        for k in range(n_steps):
+            grid.update(poses[k][:, :2], poses[k + 1][:, :2])
+
+    def rng(_):
+        for k in steps:
+            if sim._normals is not None:
+                sim._normals.draw(k, idx)
+            if cfg.lidar:
+                normal_at(lidar_keys, k, cfg.lidar_beams, hits[k])
+
+    def nothing():
+        return None
+
+    def first_coverage():
+        grid = CoverageGrid(sim.worlds, standoff=np.array([ep.standoff for ep in run.episodes]))
+        grid.update(poses[0][:, :2], poses[0][:, :2])
+        return grid
 
     kernels = {
-        # back and forth, turning round every 25 steps (as controllers do now and then): no drift
-        "physics": lambda k: sim.physics.step(wheels if (k // 25) % 2 else -wheels),
-        "ir": ir,
-        **({"ground": ground} if cfg.ground else {}),
-        "coverage": lambda k: coverage.update(*pairs[k % len(pairs)]),
-        "controller": lambda k: controller.act(obs),
-        "rng": rng,
+        "physics": (lambda: run.simulation().physics, physics),
+        "ir": (nothing, ir),
+        **({"ground": (nothing, ground)} if cfg.ground else {}),
+        "coverage": (first_coverage, coverage),
+        "controller": (lambda: _Controllers(run.episodes, obs[0]), controller),
+        "rng": (nothing, rng),
+        **({"lidar": (lambda: raycast.FanCaster(geometry, cfg.lidar_beams, cfg.lidar_fov, cfg.lidar_range),
+                      lidar)} if cfg.lidar else {}),
     }
-    if cfg.lidar:
-        kernels["lidar"] = lidar
-    return {k: _median_time(loop(fn), repeats) / inner for k, fn in kernels.items()}
+    return {k: _replay_time(setup, replay, repeats) / n_steps for k, (setup, replay) in kernels.items()}
 
 
 #: Figures of ``../shared/performance.md`` for the same work, s per call, by (kernel row, kernel).
@@ -349,7 +395,7 @@ def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_swee
         runs, kernels = [], {}
         for _ in range(repeats):
             runs.append(scenario_result(name, n, repeats=1))
-            for k, t in kernel_times(*rows[label], repeats=1).items():
+            for k, t in kernel_times(*rows[label], n, repeats=1).items():
                 kernels.setdefault(k, []).append(t)
         step = statistics.median(r["step_ms"] for r in runs) / 1e3
         batch = runs[0]["batch"]
@@ -358,7 +404,7 @@ def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_swee
         out["kernels"][label] = _medians(kernels)
         log(f"{name}: {res['step_ms']:.3f} ms/step, {res['robot_steps_per_s']:,.0f} robot-steps/s; kernels "
             + ", ".join(f"{k} {v * 1e6:.0f} us" for k, v in out["kernels"][label].items()))
-    out["kernels"]["vacuum@1"] = kernel_times(*rows["vacuum@1"], repeats=repeats)
+    out["kernels"]["vacuum@1"] = kernel_times(*rows["vacuum@1"], 5 * steps, repeats=repeats)
     if backends:
         _compare_backends(out, steps, repeats, log)
     ratios = out["ratios"]
