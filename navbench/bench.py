@@ -203,7 +203,7 @@ def kernel_times(name, batch, n_steps, repeats=3):
     from navbench.metrics.coverage import CoverageGrid
     from navbench.world import raycast
     from navbench.world import sensors as sensors_mod
-    from navbench.world.noise import normal, normal_at
+    from navbench.world.noise import normal
 
     run = _Recording(name, batch, n_steps)
     sim, cfg, poses, obs = run.sim, run.config, run.poses, run.observations
@@ -248,15 +248,20 @@ def kernel_times(name, batch, n_steps, repeats=3):
         for k in range(n_steps):
             grid.update(poses[k][:, :2], poses[k + 1][:, :2])
 
-    def rng(_):
+    def rng(streams):
+        normals, beam_normals = streams
         for k in steps:
-            if sim._normals is not None:
-                sim._normals.draw(k, idx)
+            if normals is not None:
+                normals.draw(k, idx)
             if cfg.lidar:
-                normal_at(lidar_keys, k, cfg.lidar_beams, hits[k])
+                beam_normals.at(k, idx, hits[k])
 
     def nothing():
         return None
+
+    def fresh_streams():  # as a fresh simulation draws them (small batches draw several steps ahead)
+        sim = run.simulation()
+        return sim._normals, sim._beam_normals
 
     def first_coverage():
         grid = CoverageGrid(sim.worlds, standoff=np.array([ep.standoff for ep in run.episodes]))
@@ -269,7 +274,7 @@ def kernel_times(name, batch, n_steps, repeats=3):
         **({"ground": (nothing, ground)} if cfg.ground else {}),
         "coverage": (first_coverage, coverage),
         "controller": (lambda: _Controllers(run.episodes, obs[0]), controller),
-        "rng": (nothing, rng),
+        "rng": (fresh_streams, rng),
         **({"lidar": (lambda: raycast.FanCaster(geometry, cfg.lidar_beams, cfg.lidar_fov, cfg.lidar_range),
                       lidar)} if cfg.lidar else {}),
     }

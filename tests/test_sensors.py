@@ -228,3 +228,22 @@ def test_an_observation_handed_out_never_changes_afterwards():
     np.testing.assert_array_equal(twin.observe()["lidar"], sim.observe()["lidar"])
     for key in ("encoders", "odometry", "ir", "ground"):
         np.testing.assert_array_equal(twin.observe()[key], sim.observe()[key], err_msg=key)
+
+
+@pytest.mark.parametrize("batch", [1, 3, 64])
+def test_noise_drawn_ahead_is_the_noise_of_each_step(batch, monkeypatch):
+    """Small batches draw several steps' noise in one pass: the same numbers as one step at a time,
+    in any order of steps and for any subset of robots."""
+    names = ("ir", "ground")
+    keys = {name: np.array([noise.stream_key("w", s, 0, name) for s in range(batch)]) for name in names + ("lidar",)}
+    sizes = {"ir": 8, "ground": 3}
+    block, beams = noise.NormalBlock(keys, sizes), noise.BeamNormals(keys["lidar"], 180)
+    assert (block.ahead > 1 and beams.ahead > 1) if batch == 1 else beams.ahead == 1 or batch == 3
+    rng = np.random.default_rng(batch)
+    for step in [0, 1, 2, 63, 64, 65, 3, 200, 2**40, 2**40 + 1]:
+        idx = np.sort(rng.choice(batch, size=rng.integers(1, batch + 1), replace=False))
+        got = block.draw(step, idx)
+        for name, n in sizes.items():
+            assert np.array_equal(got[name], noise.normal(keys[name][idx], step, n))
+        flat = np.flatnonzero(rng.random(len(idx) * 180) < 0.5)
+        assert np.array_equal(beams.at(step, idx, flat), noise.normal(keys["lidar"][idx], step, 180).ravel()[flat])

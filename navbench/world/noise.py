@@ -45,7 +45,8 @@ def uniform(keys, step, n):
 
 
 def _uniform_bits(keys, counter):
-    """Uniforms in (0, 1) of ``keys`` (B, 1) or (B, N) at counters (N,) uint64 (unsigned wrap-around)."""
+    """Uniforms in (0, 1) of ``keys`` at ``counters`` (uint64 arrays that broadcast, e.g. (B, 1) and (N,);
+    unsigned wrap-around)."""
     with np.errstate(over="ignore"):
         bits = _mix(keys + (counter + np.uint64(1)) * _GOLDEN)
     u = np.right_shift(bits, _S11, out=bits).astype(np.float64)
@@ -112,12 +113,26 @@ class Streams:
         return uniform(self.keys(name), step, n)
 
 
+#: numbers drawn per look-ahead block: small batches draw this many steps' noise in one pass
+AHEAD_BUDGET = 8192
+#: the longest look-ahead (steps); a batch whose block would cover fewer than MIN_AHEAD steps draws step by step
+MAX_AHEAD, MIN_AHEAD = 64, 4
+
+
+def _ahead(per_step):
+    """Steps per look-ahead block for ``per_step`` numbers a step (1: no look-ahead)."""
+    steps = min(MAX_AHEAD, AHEAD_BUDGET // max(per_step, 1))
+    return steps if steps >= MIN_AHEAD else 1
+
+
 class NormalBlock:
     """Standard normals of several streams in one pass: the same numbers as
     ``normal(keys_s, step, n_s)`` for each stream s, for a fraction of the calls.
 
     ``sizes``: {stream name: n}; ``keys``: {stream name: (B,) uint64}.
-    ``draw(step, idx)`` returns {name: (K, n)} for robots ``idx``.
+    ``draw(step, idx)`` returns {name: (K, n)} for robots ``idx``. A small
+    batch draws the numbers of several steps ahead in one pass (every number is
+    a pure function of key, step and index, so they are the same to the bit).
     """
 
     def __init__(self, keys, sizes):
@@ -132,9 +147,55 @@ class NormalBlock:
         bounds = np.cumsum([0] + [self.sizes[k] for k in names])
         self.slices = {k: slice(int(bounds[i]), int(bounds[i + 1])) for i, k in enumerate(names)}
         self.half = int(bounds[-1])
+        self.ahead = _ahead(self.keys.size)
+        self._first, self._block = None, None  # the look-ahead block: first step, (ahead, B, half) normals
 
     def draw(self, step, idx):
-        keys = self.keys if len(idx) == len(self.keys) else self.keys[idx]  # idx: sorted, unique
-        u = _uniform_bits(keys, np.uint64(step) * self.width + self.offset)
-        z = _box_muller(u[:, : self.half], u[:, self.half :])
+        if self.ahead > 1:
+            z = self._ahead_rows(int(step))
+            z = z if len(idx) == len(self.keys) else z[idx]
+        else:
+            keys = self.keys if len(idx) == len(self.keys) else self.keys[idx]  # idx: sorted, unique
+            z = self._normals(keys, np.uint64(step) * self.width + self.offset)
         return {k: z[:, sl] for k, sl in self.slices.items()}
+
+    def _normals(self, keys, counters):
+        u = _uniform_bits(keys, counters)
+        return _box_muller(u[..., : self.half], u[..., self.half :])
+
+    def _ahead_rows(self, step):
+        """(B, half) normals of ``step`` from the look-ahead block (drawn anew when it does not hold it)."""
+        if self._first is None or not 0 <= step - self._first < self.ahead:
+            steps = np.arange(step, step + self.ahead, dtype=np.uint64)[:, None, None]
+            self._first, self._block = step, self._normals(self.keys, steps * self.width + self.offset)
+        return self._block[step - self._first]
+
+
+class BeamNormals:
+    """The lidar's standard normals, ``normal(keys, step, n).ravel()[flat]`` for the beams ``flat`` that hit.
+
+    ``at(step, idx, flat)``: normals (H,) of robots ``idx`` (sorted, unique) at
+    ``step``, ``flat`` indexing their (K, n) block. A small batch draws every
+    beam of several steps ahead in one pass; a large one only the beams that hit.
+    Both give the same numbers to the bit.
+    """
+
+    def __init__(self, keys, n):
+        self.keys, self.n = np.asarray(keys, dtype=np.uint64), int(n)
+        self.ahead = _ahead(2 * len(self.keys) * self.n)
+        self._first, self._block = None, None  # first step, (ahead, B * n) normals
+
+    def at(self, step, idx, flat):
+        step = int(step)
+        if self.ahead == 1:
+            return normal_at(self.keys[idx], step, self.n, flat)
+        if self._first is None or not 0 <= step - self._first < self.ahead:
+            counters = (np.arange(step, step + self.ahead, dtype=np.uint64)[:, None] * np.uint64(2 * self.n)
+                        + np.arange(2 * self.n, dtype=np.uint64))  # (ahead, 2n)
+            u = _uniform_bits(self.keys[None, :, None], counters[:, None, :])  # (ahead, B, 2n)
+            z = _box_muller(u[..., : self.n], u[..., self.n :])
+            self._first, self._block = step, z.reshape(self.ahead, -1)
+        rows = self._block[step - self._first]
+        if len(idx) != len(self.keys):
+            rows = rows.reshape(len(self.keys), self.n)[idx].ravel()
+        return rows[flat]

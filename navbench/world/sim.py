@@ -29,7 +29,7 @@ import numpy as np
 from navbench.world import epuck, raycast
 from navbench.world import sensors as sensors_mod
 from navbench.world.kinematic import KinematicPhysics, default_substeps
-from navbench.world.noise import NormalBlock, Streams, normal_at
+from navbench.world.noise import BeamNormals, NormalBlock, Streams
 from navbench.world.physics import BatchPhysics
 from navbench.world.sensors import SensorConfig
 
@@ -85,6 +85,7 @@ class Simulation:
         self._last = {k: np.zeros((self.n_worlds, n)) for k, n in widths.items() if getattr(sensors, k)}
         sizes = {k: widths[k] for k in self._last if k != "lidar"}  # lidar noise: only beams that hit
         self._normals = NormalBlock({k: self.streams.keys(k) for k in sizes}, sizes) if sizes else None
+        self._beam_normals = BeamNormals(self.streams.keys("lidar"), sensors.lidar_beams) if sensors.lidar else None
 
     @property
     def n_worlds(self):
@@ -106,8 +107,8 @@ class Simulation:
             return {}
         noise = self._normals.draw(self.step_count, idx) if self._normals is not None else {}
         if self.config.lidar:
-            keys, step, n = self.streams.keys("lidar")[idx], self.step_count, self.config.lidar_beams
-            noise["lidar"] = lambda flat: normal_at(keys, step, n, flat)
+            beams, step = self._beam_normals, self.step_count
+            noise["lidar"] = lambda flat: beams.at(step, idx, flat)
         return noise
 
     def _subset(self, idx):
