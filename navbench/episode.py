@@ -126,6 +126,8 @@ def run_episodes(episodes, dt=None):
     for i, item in enumerate(prepared):
         batches.setdefault((item[4], float(item[0].dt), item[0].physics), []).append(i)
     for (config, step, physics), idx in batches.items():
+        rank = {}  # each controller's members side by side, so that their rows are slices of the batch
+        idx.sort(key=lambda i: rank.setdefault(_group_key(prepared[i]), len(rank)))
         for i, res in zip(idx, _run_batch([prepared[i] for i in idx], config, step, physics)):
             results[i] = res
     return results
@@ -150,7 +152,7 @@ def _run_batch(items, config, dt, physics):
     obs = _extend(sim.observe(), sim, starts, goals)
     controller_rng = Streams((w.hash, w.params.get("seed"), ep.seed) for w, ep in zip(worlds, episodes))
     for key, (controller, members) in groups.items():
-        controller.reset(_subset(obs, members), controller_rng.subset(members))
+        controller.reset(_subset(obs, members), controller_rng.subset(np.arange(n)[members]))
     motion = MotionMetrics(obs["pose"], goals, np.array([ep.goal_tolerance for ep in episodes]), dt)
     coverage = CoverageGrid(worlds, standoff=np.array([ep.standoff for ep in episodes]))
     coverage.update(obs["pose"][:, :2], obs["pose"][:, :2])
@@ -209,15 +211,29 @@ def _shortest(world):
     return _SHORTEST[world.hash]
 
 
+def _group_key(item):
+    """Episodes with the same key share one controller: (controller class, its parameters)."""
+    _, cls, controller, _, _ = item
+    return cls, tuple(sorted(controller.params.to_dict().items()))
+
+
 def _groups(items):
-    """Controllers by (algorithm, params): {key: (controller, member indices)}."""
+    """Controllers by (algorithm, params): {key: (controller, members)}, members a slice of the
+    batch where they are side by side (as :func:`run_episodes` orders them), else an index array."""
     groups = {}
-    for b, (ep, cls, controller, _, _) in enumerate(items):
-        key = (cls, tuple(sorted(controller.params.to_dict().items())))
+    for b, item in enumerate(items):
+        key = _group_key(item)
         if key not in groups:
-            groups[key] = (controller, [])
+            groups[key] = (item[2], [])
         groups[key][1].append(b)
-    return {k: (c, np.array(m)) for k, (c, m) in groups.items()}
+    return {k: (c, _as_slice(np.array(m))) for k, (c, m) in groups.items()}
+
+
+def _as_slice(members):
+    """``members`` (sorted, unique indices) as a slice if they are consecutive."""
+    if members[-1] - members[0] + 1 == len(members):
+        return slice(int(members[0]), int(members[-1]) + 1)
+    return members
 
 
 def _extend(obs, sim, starts, goals):
@@ -229,14 +245,17 @@ def _extend(obs, sim, starts, goals):
 
 
 def _subset(obs, members):
-    """The observation rows of ``members``; the observation itself when they are the whole batch."""
-    if len(members) == len(obs["pose"]):  # members are unique and sorted, so this is every robot in order
+    """The observation rows of ``members`` (a slice or sorted unique indices); the observation itself
+    when they are the whole batch."""
+    n = len(obs["pose"])
+    if (members == slice(0, n)) if isinstance(members, slice) else len(members) == n:
         return obs
     return _Rows(obs, members)
 
 
 class _Rows(Mapping):
-    """A read-only observation of some robots: each array is cut to their rows when first read."""
+    """A read-only observation of some robots: each array is cut to their rows when first read
+    (a view when the members are a slice)."""
 
     def __init__(self, obs, members):
         self._obs, self._members, self._cut = obs, members, {}

@@ -146,3 +146,20 @@ def test_fixed_order_weighted_sum_matches_its_loop_twin():
         total = total + values[:, k] * weights[k]
     assert np.array_equal(weighted_sum(values, weights), total)
     assert np.array_equal(weighted_sum(values[5:6], weights), total[5:6])  # alone as in a batch
+
+
+def test_interleaved_algorithms_share_a_batch_and_come_back_in_order():
+    """The loop puts each controller's members side by side (their rows become slices); results
+    still come back in the order asked, each the same as its run alone."""
+    from navbench.episode import _as_slice
+
+    episodes = [Episode(name, random_world(seed, size=(2.0, 2.0), clutter=0.1), seed=seed, duration=6.0)
+                for seed, name in enumerate(["random", "zigzag", "random", "spiral", "zigzag"])]
+    together = run_episodes(episodes)
+    assert [r.episode for r in together] == episodes
+    for ep, res in zip(episodes, together):
+        alone = run_episode(ep)
+        np.testing.assert_array_equal(alone.trajectory, res.trajectory)
+        assert same_metrics(alone.metrics, res.metrics)
+    assert _as_slice(np.array([2, 3, 4])) == slice(2, 5)
+    assert np.array_equal(_as_slice(np.array([0, 2])), [0, 2])
