@@ -343,6 +343,25 @@ def test_fan_of_a_world_does_not_depend_on_its_batch_mates(origins, k, n_beams, 
     assert np.array_equal(solo, last)
 
 
+@settings(max_examples=60, deadline=None)
+@given(poses=st.tuples(*(near_wall_pose(w) for w in WORLDS)).map(np.array), targets=st.lists(
+       st.tuples(unit, unit), min_size=len(WORLDS), max_size=len(WORLDS)), aimed=st.booleans(), **fan_params)
+def test_a_lone_fan_tests_every_pair_and_still_matches_the_batch(poses, targets, aimed, n_beams, fov, max_range):
+    """One robot's fan tests every (candidate, beam) pair, a batch's only the pairs in each arc's
+    beam interval: the same ranges to the bit, near walls and with beams aimed exactly at vertices."""
+    origins, headings = poses[:, :2], poses[:, 2]
+    if aimed:
+        for b, (world, (u, v)) in enumerate(zip(WORLDS, targets)):
+            x, y = world.segments[min(int(u * len(world.segments)), len(world.segments) - 1), 2:]
+            beam = min(int(v * n_beams), n_beams - 1)
+            headings[b] = math.atan2(y - origins[b, 1], x - origins[b, 0]) - raycast.fan_angles(n_beams, fov)[beam]
+    batch = raycast.FanCaster(GEOMETRY, n_beams, fov, max_range).cast(origins, headings)
+    for k, world in enumerate(WORLDS):
+        alone = raycast.FanCaster(raycast.BatchGeometry.from_arrays([(world.segments, world.circles)]),
+                                  n_beams, fov, max_range)
+        assert np.array_equal(alone.cast(origins[k : k + 1], headings[k : k + 1])[0], batch[k]), NAMES[k]
+
+
 @settings(max_examples=30, deadline=None)
 @given(origins=all_world_origins(), headings=headings_st, seed=st.integers(0, 2**32 - 1),
        slack=st.sampled_from([0.01, 0.05, 0.3]), **fan_params)

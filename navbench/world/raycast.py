@@ -227,6 +227,10 @@ class Grid:
         return tuple(out)
 
 
+#: m, how far off every segment a lone fan's origin must be for :meth:`FanCaster._cast_one` (a robot's
+#: centre is a body radius off)
+LONE_CLEARANCE = 1e-6
+
 _NONE = np.zeros(0, dtype=np.int64)
 _NONE.flags.writeable = False
 
@@ -344,11 +348,14 @@ class FanCaster:
         self.n_beams, self.fov, self.max_range, self.slack = int(n_beams), float(fov), float(max_range), slack
         self.angles = fan_angles(self.n_beams, self.fov)  # (n_beams,) relative to the heading
         self._centres = np.full((geometry.n_worlds, 2), np.inf)  # where each list was gathered
+        self._lone_clear = False  # one robot, off every segment: _cast_one serves it
         self._keep(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
     def cast(self, origins, headings):
         """Ranges (B, n_beams) m of the fans at ``origins`` (B, 2) m with ``headings`` (B,) rad."""
         self._gather(origins)
+        if self._lone_clear:
+            return self._cast_one(origins[0, 0], origins[0, 1], headings[0])
         n_worlds, n_beams = len(origins), self.n_beams
         out = np.full(n_worlds * n_beams, self.max_range)
         w, s, wc, c = self._w, self._s, self._wc, self._c
@@ -382,6 +389,36 @@ class FanCaster:
         np.minimum.at(out, ray, t)
         return out.reshape(n_worlds, n_beams)
 
+    def _cast_one(self, ox, oy, heading):
+        """One fan, every candidate against every beam: (1, n_beams) m.
+
+        For one robot the beam-interval bookkeeping costs more than the pairs it
+        saves, so every (candidate, beam) pair is tested, with the same operations
+        as :func:`_fan_segments` and :func:`_fan_circles`. The beams outside a
+        segment's interval miss it, so the ranges are the same to the bit, as long
+        as the origin is off every segment (:attr:`_lone_clear`): an origin on a
+        segment's line makes its interval degenerate.
+        """
+        theta = heading + self.angles
+        dx, dy = np.cos(theta), np.sin(theta)  # (n_beams,)
+        s, (ex, ey), c = self._s, self._edges, self._c
+        wx, wy = s[:, 0] - ox, s[:, 1] - oy
+        cross = (wx * ey - wy * ex)[:, None]
+        ex, ey, wx, wy = ex[:, None], ey[:, None], wx[:, None], wy[:, None]  # (S, 1) against (n_beams,)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            denom = dx * ey - dy * ex
+            t = cross / denom
+            u = (wx * dy - wy * dx) / denom
+            best = np.where((t >= 0.0) & (u >= 0.0) & (u <= 1.0), t, np.inf).min(axis=0, initial=self.max_range)
+            cwx, cwy = (ox - c[:, 0])[:, None], (oy - c[:, 1])[:, None]  # origin minus centre, (C, 1)
+            power = cwx * cwx + cwy * cwy - self._r2[:, None]
+            b = dx * cwx + dy * cwy
+            disc = b * b - power
+            t = -b - np.sqrt(disc)
+            t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+            t = np.where(power <= 0.0, 0.0, t)
+        return np.minimum(best, t.min(axis=0, initial=np.inf), out=best)[None, :]
+
     def _gather(self, origins):
         """Renew the candidate lists of the robots that moved more than ``slack / 2`` since theirs were made."""
         moved = ~(np.hypot(*(origins - self._centres).T) <= 0.5 * self.slack)  # (B,); True for a first call
@@ -394,6 +431,10 @@ class FanCaster:
             segs = np.concatenate([self._segs[~moved[self._w]], segs])
             circs = np.concatenate([self._circs[~moved[self._wc]], circs])
         self._keep(segs, circs)
+        if len(origins) == 1:  # one robot: may every pair be tested? (see _cast_one)
+            (x, y), s = self._centres[0], self._s
+            gap = point_segment_distance(x, y, s[:, 0], s[:, 1], s[:, 2], s[:, 3]).min(initial=np.inf)
+            self._lone_clear = bool(gap > 0.5 * self.slack + LONE_CLEARANCE)
 
     def _keep(self, segs, circs):
         """Make segments ``segs`` and circles ``circs`` (indices into the geometry) the candidates,
