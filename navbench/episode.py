@@ -284,19 +284,25 @@ class _Recorder:
     def __init__(self, episodes, dt):
         self.dt = dt
         self.hz = np.array([ep.trajectory_hz for ep in episodes], dtype=float)
+        same = len(self.hz) and np.isfinite(self.hz[0]) and (self.hz == self.hz[0]).all()
+        self._hz = float(self.hz[0]) if same else None  # one finite rate for all: sampled as one number
         self.last_bin = np.full(len(episodes), -1)
         self.last_k = np.full(len(episodes), -1)
         self.snapshots = []  # (k, robot indices (M,), rows (M, 5): t, x, y, theta, coverage)
         self._series = None
 
     def sample(self, k, poses, frac, active):
-        bins = np.floor(k * self.dt * self.hz + 1e-9).astype(np.int64)
+        if self._hz is not None:  # the same float operations on one number
+            bins = math.floor(k * self.dt * self._hz + 1e-9)
+        else:
+            bins = np.floor(k * self.dt * self.hz + 1e-9).astype(np.int64)
         due = active & (bins > self.last_bin)
         self._store(k, np.flatnonzero(due), poses, frac)
         self.last_bin = np.where(due, bins, self.last_bin)
 
     def finish(self, done, k, poses, frac):
-        self._store(k, np.flatnonzero(done & (self.last_k != k)), poses, frac)
+        if done.any():
+            self._store(k, np.flatnonzero(done & (self.last_k != k)), poses, frac)
 
     def _store(self, k, idx, poses, frac):
         if len(idx) == 0:

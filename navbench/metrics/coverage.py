@@ -129,13 +129,18 @@ class CoverageGrid:
         self.state = np.concatenate(masks).astype(np.uint8) if masks else np.zeros(0, np.uint8)
         self.total = np.array([m.sum() for m in masks], dtype=np.int64)
         self.count = np.zeros(len(masks), dtype=np.int64)
+        self._cells, self._none_coverable = np.maximum(self.total, 1), bool((self.total == 0).any())
         self._narrowest = int(self.shapes.min()) if len(masks) else 0  # cells, the smallest grid side
         self._origins, self._shapes = self.origins.tolist(), self.shapes.tolist()  # for _update_one
         self._offsets = self.offsets.tolist()
 
     @property
     def fraction(self):
-        return np.where(self.total > 0, self.count / np.maximum(self.total, 1), np.nan)
+        """(B,) covered share of each world's coverable cells; NaN for a world without any."""
+        share = self.count / self._cells
+        if self._none_coverable:
+            share[self.total == 0] = np.nan
+        return share
 
     def update(self, p0, p1, active=None):
         """Mark the cells swept from p0 to p1 (m) for robots with ``active``."""

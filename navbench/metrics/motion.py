@@ -40,11 +40,12 @@ class MotionMetrics:
         """Account one control step ending at time ``t`` (s) for ``active`` robots."""
         delta = new - old  # (B, 3)
         step = np.hypot(delta[:, 0], delta[:, 1])
-        self.path_length += np.where(active, step, 0.0)
-        self.turning += np.where(active, np.abs(delta[:, 2]), 0.0)
+        np.add(self.path_length, step, out=self.path_length, where=active)
+        np.add(self.turning, np.abs(delta[:, 2]), out=self.turning, where=active)
         touching = contact & active
-        self.contact_time += np.where(touching, self.dt, 0.0)
-        for b in np.flatnonzero(touching & ~self.in_contact):
-            self.onsets[b].append(t)
+        if touching.any():
+            np.add(self.contact_time, self.dt, out=self.contact_time, where=touching)
+            for b in np.flatnonzero(touching & ~self.in_contact):
+                self.onsets[b].append(t)
         self.in_contact = np.where(active, contact, self.in_contact)
         self._check_goal(new, t, active)

@@ -177,7 +177,8 @@ class Odometry:
             wheel = wheel * (1.0 + slip)
         self.angles += wheel
         if self.resolution > 0:
-            readings = np.round(self.angles / self.resolution) * self.resolution
+            readings = np.rint(self.angles / self.resolution)  # np.round's own kernel, without its wrapper
+            readings *= self.resolution
         else:
             readings = self.angles.copy()
         inc = readings - self.readings
