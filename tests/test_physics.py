@@ -175,3 +175,29 @@ def test_free_steps_end_before_any_wall_whatever_the_control_step(dt):
         assert tuple(phys.poses[0]) == twin.pose(), k
         contacts += phys.contact[0]
     assert contacts > 0
+
+
+@pytest.mark.parametrize("dt", [0.032, 0.25])
+def test_clearance_bound_gives_what_a_query_every_step_gives(dt):
+    """A robot skips its nearest-solid query while the clearance it last measured, less how far it
+    has moved, still exceeds the free reach: its free flag is what a query of the free reach gives
+    every step, and it has contact exactly when Chipmunk has contact points for it."""
+    from pymunk._chipmunk import ffi, lib
+
+    from navbench.world.physics import SOLIDS_ONLY
+
+    worlds = [random_world(s, size=(1.5, 1.5), clutter=0.3) for s in range(6)] + [scenario("dense")]
+    phys = BatchPhysics(worlds, dt, DEFAULT_SUBSTEPS if dt == 0.032 else 64)
+    rng = np.random.default_rng(3)
+    info, skipped, touched = ffi.new("cpPointQueryInfo *"), 0, 0
+    for step in range(300):
+        wheels = rng.uniform(-6.28, 6.28, size=(len(worlds), 2)) if step % 20 == 0 else wheels
+        before = [a for a in phys._anchors]
+        phys.step(wheels)
+        skipped += sum(a is b for a, b in zip(before, phys._anchors))
+        for b, (x, y, _) in enumerate(phys.poses):
+            found = lib.cpSpacePointQueryNearest(phys._c[b][0], (x, y), phys._free_reach, SOLIDS_ONLY, info)
+            assert phys._free[b] == (found == ffi.NULL)
+            assert phys.contact[b] == phys.spaces[b].in_contact()
+        touched += int(phys.contact.sum())
+    assert skipped > 0 and touched > 0

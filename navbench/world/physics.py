@@ -10,6 +10,8 @@ whatever its batch-mates.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pymunk
 import shapely
@@ -25,6 +27,7 @@ FREE_ITERATIONS = 4  #: solver iterations of a free step, even like SOLVER_ITERA
 FREE_MARGIN = 0.005  #: m, clearance beyond twice the top speed times the control step for a step to count as free
 ROBOT_CATEGORY = 0b10
 CONTACT_MARGIN = 0.005  #: m, contacts are looked up only for robots this close to a solid
+CLEARANCE_LOOKAHEAD = 0.1  #: m, how much farther than the free reach the nearest-solid query looks
 SOLIDS_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)  #: queries skip the robot
 
 
@@ -140,8 +143,10 @@ class BatchPhysics:
         inertia = pymunk.moment_for_circle(BODY_MASS, 0, BODY_RADIUS)
         self._gentle_dv2 = (MAX_DRIVE_FORCE * self.dt_sub / BODY_MASS * (1.0 - 1e-6)) ** 2
         self._gentle_dw = MAX_DRIVE_TORQUE * self.dt_sub / inertia * (1.0 - 1e-6)
-        self._free = np.array([self._surroundings(b, *self.poses[b, :2].tolist())[0] for b in range(len(worlds))],
-                              dtype=bool).reshape(-1)  # no solid within self._free_reach
+        self._query_reach = self._free_reach + CLEARANCE_LOOKAHEAD
+        surroundings = [self._surroundings(b, *self.poses[b, :2].tolist()) for b in range(len(worlds))]
+        self._free = np.array([s[0] for s in surroundings], dtype=bool).reshape(-1)  # no solid within _free_reach
+        self._anchors = [s[2] for s in surroundings]  # (x, y, room): where each robot's clearance was measured
 
     def step(self, wheels, active=None):
         """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""
@@ -160,16 +165,20 @@ class BatchPhysics:
         return wheels
 
     def _surroundings(self, b, x, y):
-        """(free, near) for the robot of world ``b`` at (x, y) m: no solid close enough to
-        touch within a control step; a solid within ``BODY_RADIUS + CONTACT_MARGIN`` of its centre.
+        """(free, near, anchor) for the robot of world ``b`` at (x, y) m: no solid close
+        enough to touch within a control step (none within ``_free_reach``); a solid within
+        ``BODY_RADIUS + CONTACT_MARGIN`` of its centre; and (x, y, room), room a hair under
+        the distance to the nearest solid (at most ``_query_reach``).
 
-        One Chipmunk nearest-point query, the robot's own disc filtered out.
+        One Chipmunk nearest-point query, the robot's own disc filtered out. It looks
+        :data:`CLEARANCE_LOOKAHEAD` farther than the free reach; the nearest solid, if
+        nearer than that, is the one a query of the free reach finds, so ``free`` and
+        ``near`` are what that query gives.
         """
         info = self._query_info
-        found = lib.cpSpacePointQueryNearest(self._c[b][0], (x, y), self._free_reach, SOLIDS_ONLY, info)
-        if found == ffi.NULL:
-            return True, False
-        return False, info.distance < BODY_RADIUS + CONTACT_MARGIN  # as a query of that reach finds it
+        found = lib.cpSpacePointQueryNearest(self._c[b][0], (x, y), self._query_reach, SOLIDS_ONLY, info)
+        nearest = self._query_reach if found == ffi.NULL else info.distance
+        return nearest >= self._free_reach, nearest < BODY_RADIUS + CONTACT_MARGIN, (x, y, nearest - 1e-9)
 
     def _control_velocities(self, v, w, angle):
         """The control body's velocity (K,), (K,) m/s and yaw rate (K,) rad/s: the chord of each arc."""
@@ -196,7 +205,8 @@ class BatchPhysics:
         set_w, set_v, space_step = lib.cpBodySetAngularVelocity, lib.cpBodySetVelocity, lib.cpSpaceStep
         get_p, get_a, set_iterations = lib.cpBodyGetPosition, lib.cpBodyGetAngle, lib.cpSpaceSetIterations
         get_v, get_w = lib.cpBodyGetVelocity, lib.cpBodyGetAngularVelocity
-        surroundings, iterations = self._surroundings, self._iterations
+        surroundings, iterations, anchors = self._surroundings, self._iterations, self._anchors
+        free_reach = self._free_reach
         dt_sub, substeps = self.dt_sub, range(self.substeps)
         gentle_dv2, gentle_dw = self._gentle_dv2, self._gentle_dw
         poses, free, near = [], [], []
@@ -218,7 +228,12 @@ class BatchPhysics:
             p = get_p(robot)
             x, y = p.x, p.y
             poses.append((x, y, get_a(robot)))
-            is_free, is_near = surroundings(b, x, y)
+            ax, ay, room = anchors[b]
+            if room - math.hypot(x - ax, y - ay) >= free_reach:  # still clear of every solid: no query needed
+                free.append(True)
+                near.append(False)
+                continue
+            is_free, is_near, anchors[b] = surroundings(b, x, y)
             free.append(is_free)
             near.append(is_near)
         return poses, free, near
