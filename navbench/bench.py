@@ -228,10 +228,7 @@ def kernel_times(name, batch, n_steps, repeats=3):
 
     def ir(_):
         for k in steps:
-            origins, angles = sensors_mod.ir_rays(poses[k])
-            dist = raycast.cast_rays_batch(sim.geometry, poses[k][:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
-                                           sensors_mod.IR_REACH)
-            sensors_mod.ir_values(dist, cfg.ir_noise * noise[k]["ir"])
+            sensors_mod.ir_values(sim._ir_distances(idx, poses[k]), cfg.ir_noise * noise[k]["ir"])
 
     def ground(_):
         for k in steps:

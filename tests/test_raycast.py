@@ -443,3 +443,16 @@ def test_grid_candidates_hold_every_primitive_within_reach(origins, reach):
     assert {(int(GEOMETRY.circle_world[i]), int(i)) for i in circ_idx} <= got_circs
     assert all(GEOMETRY.segment_world[i] == w for w, i in got_segs)  # never another world's
     assert all(GEOMETRY.circle_world[i] == w for w, i in got_circs)
+
+
+@settings(max_examples=60, deadline=None)
+@given(origins=all_world_origins(), far=st.floats(-3.0, 3.0))
+def test_an_empty_cell_is_one_the_query_finds_empty(origins, far):
+    """Grid.is_empty (Python numbers, for lone robots) answers for the same cell as Grid.query,
+    off the grid too (both clip to its edge cells)."""
+    points = np.vstack([origins, origins + far])
+    worlds = np.r_[np.arange(len(WORLDS)), np.arange(len(WORLDS))]
+    (owner, _), (c_owner, _) = GEOMETRY.grid.query(points, worlds)
+    listed = set(owner.tolist()) | set(c_owner.tolist())
+    for k, ((x, y), w) in enumerate(zip(points.tolist(), worlds.tolist())):
+        assert GEOMETRY.grid.is_empty(w, x, y) == (k not in listed)

@@ -17,6 +17,7 @@ hits nothing within ``max_range`` returns ``max_range``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -190,15 +191,16 @@ class Grid:
         sizes = self.shape[:, 0] * self.shape[:, 1]
         self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         n_cells = int(sizes.sum())
-        self.segments = self._lists(*boxes["segments"], g.segment_world, n_cells)
-        self.circles = self._lists(*boxes["circles"], g.circle_world, n_cells)
+        self.segments = self._cell_lists(*boxes["segments"], g.segment_world, n_cells)
+        self.circles = self._cell_lists(*boxes["circles"], g.circle_world, n_cells)
+        self._lists = None  # the same as Python lists, for is_empty
 
     def _cell(self, xy, worlds):
         """(ix, iy) cell indices (clipped to the grid) of points ``xy`` (K, 2) in ``worlds``."""
         i = np.floor((xy - self.origin[worlds]) / GRID_CELL).astype(np.int64)
         return np.minimum(np.maximum(i, 0), self.shape[worlds] - 1)
 
-    def _lists(self, blo, bhi, world, n_cells):
+    def _cell_lists(self, blo, bhi, world, n_cells):
         """CSR (start (cells + 1,), items) of the primitives listed in each cell."""
         i0 = self._cell(blo - GRID_REACH, world)
         i1 = self._cell(bhi + GRID_REACH, world)
@@ -210,6 +212,19 @@ class Grid:
         order = np.argsort(cells, kind="stable")
         start = np.concatenate([[0], np.cumsum(np.bincount(cells, minlength=n_cells))])
         return start, prim[order]
+
+    def is_empty(self, world, x, y):
+        """True if the cell holding (x, y) m in ``world`` lists no primitive: the cell
+        :meth:`query` looks up, found with the same float operations on Python numbers."""
+        if self._lists is None:  # built on first use, for lone robots
+            self._lists = (self.origin.tolist(), self.shape.tolist(), self.offset.tolist(),
+                           self.segments[0].tolist(), self.circles[0].tolist())
+        origin, shape, offset, seg_start, circ_start = self._lists
+        (ox, oy), (nx, ny) = origin[world], shape[world]
+        ix = min(max(math.floor((x - ox) / GRID_CELL), 0), nx - 1)
+        iy = min(max(math.floor((y - oy) / GRID_CELL), 0), ny - 1)
+        cell = offset[world] + iy * nx + ix
+        return seg_start[cell] == seg_start[cell + 1] and circ_start[cell] == circ_start[cell + 1]
 
     def query(self, centres, worlds):
         """((owner, segment), (owner, circle)) pairs of the cells holding ``centres`` (K, 2) in ``worlds`` (K,)."""

@@ -147,9 +147,7 @@ class Simulation:
         obs.update(pose=self.physics.poses, odometry=self.odometry.pose, encoders=self.odometry.readings,
                    contact=self.physics.contact, time=self.time)  # copied on return
         if cfg.ir:
-            origins, angles = sensors_mod.ir_rays(poses)
-            dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
-                                           sensors_mod.IR_REACH)
+            dist = self._ir_distances(idx, poses)
             self._put("ir", idx, sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"] if noise else None))
         if cfg.ground:
             points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
@@ -161,6 +159,15 @@ class Simulation:
             self._put("lidar", idx, sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"),
                                                              cfg.lidar_noise))
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
+
+    def _ir_distances(self, idx, poses):
+        """(K, 8) m: what the IR rays of robots ``idx`` at ``poses`` (K, 3) see. A lone robot whose
+        grid cell lists no primitive sees nothing, without casting (what the cast would return)."""
+        if len(idx) == 1 and self.geometry.grid.is_empty(int(idx[0]), *poses[0, :2].tolist()):
+            return np.full((1, 8), epuck.IR_MAX_RANGE)
+        origins, angles = sensors_mod.ir_rays(poses)
+        return raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
+                                       sensors_mod.IR_REACH)
 
     def _put(self, key, idx, values):
         """Store the readings ``values`` (K, n) of robots ``idx``; the others keep their last readings."""
