@@ -232,9 +232,8 @@ def kernel_times(name, batch, n_steps, repeats=3):
 
     def ground(_):
         for k in steps:
-            points = sensors_mod.body_to_world(poses[k], epuck.GROUND_POSITIONS)
-            refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
-            sensors_mod.ground_values(refl, cfg.ground_noise * noise[k]["ground"])
+            sensors_mod.ground_values(sim._reflectance(poses[k], lines, line_world, floor),
+                                      cfg.ground_noise * noise[k]["ground"])
 
     def lidar(fan):
         for k in steps:

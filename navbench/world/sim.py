@@ -150,8 +150,7 @@ class Simulation:
             dist = self._ir_distances(idx, poses)
             self._put("ir", idx, sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"] if noise else None))
         if cfg.ground:
-            points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
-            refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, cfg.ground_spot)
+            refl = self._reflectance(poses, lines, line_world, floor)
             self._put("ground", idx, sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"] if noise
                                                                else None))
         if cfg.lidar:
@@ -159,6 +158,14 @@ class Simulation:
             self._put("lidar", idx, sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"),
                                                              cfg.lidar_noise))
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
+
+    def _reflectance(self, poses, lines, line_world, floor):
+        """(K, 3) floor red levels under the ground sensors of robots at ``poses`` (K, 3) (the bare
+        floor's where the worlds have no floor lines: no sensor positions needed)."""
+        if len(lines) == 0:
+            return np.repeat(np.asarray(floor, dtype=float)[:, None], len(epuck.GROUND_POSITIONS), axis=1)
+        points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
+        return sensors_mod.floor_reflectance(lines, line_world, floor, points, self.config.ground_spot)
 
     def _ir_distances(self, idx, poses):
         """(K, 8) m: what the IR rays of robots ``idx`` at ``poses`` (K, 3) see. A lone robot whose
