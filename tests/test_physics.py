@@ -201,3 +201,20 @@ def test_clearance_bound_gives_what_a_query_every_step_gives(dt):
             assert phys.contact[b] == phys.spaces[b].in_contact()
         touched += int(phys.contact.sum())
     assert skipped > 0 and touched > 0
+
+
+@pytest.mark.parametrize("dt", [0.032, 0.1])
+def test_a_lone_world_steps_as_it_does_in_a_batch(dt):
+    """A lone world's step runs on Python numbers (_step_one): the same poses, contacts and
+    flags as the batched path, through abrupt commands, spins, straight runs and wall contact."""
+    worlds = [random_world(4, size=(1.2, 1.2), clutter=0.3), scenario("dense")]
+    rng = np.random.default_rng(7)
+    for k, world in enumerate(worlds):
+        alone, batch = BatchPhysics([world], dt, 8), BatchPhysics([world, worlds[1 - k]], dt, 8)
+        for step in range(400):
+            if step % 15 == 0:
+                wheels = rng.choice([rng.uniform(-9.0, 9.0), 6.28, -6.28, 0.0], size=2)
+            alone.step(wheels[None, :])
+            batch.step(np.array([wheels, -wheels]))
+            assert np.array_equal(alone.poses[0], batch.poses[0])
+            assert alone.contact[0] == batch.contact[0] and alone._free[0] == batch._free[0]

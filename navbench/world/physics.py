@@ -17,7 +17,8 @@ import pymunk
 import shapely
 from pymunk._chipmunk import ffi, lib
 
-from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, WHEEL_RADIUS, wheel_to_body
+from navbench.world.epuck import (AXLE_LENGTH, BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, WHEEL_RADIUS,
+                                  wheel_to_body)
 from navbench.world.geometry import _polygon_parts
 from navbench.world.kinematic import MAX_DRIVE_FORCE, MAX_DRIVE_TORQUE, chord_velocities
 
@@ -150,6 +151,10 @@ class BatchPhysics:
 
     def step(self, wheels, active=None):
         """Step the worlds with ``active`` True (default all); returns clamped wheels (B, 2)."""
+        if len(self.spaces) == 1 and (active is None or active[0]):
+            left, right = np.asarray(wheels, dtype=float).reshape(2).tolist()
+            if math.isfinite(left) and math.isfinite(right):
+                return self._step_one(left, right)
         wheels = np.minimum(np.maximum(np.asarray(wheels, dtype=float), -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
         v, w = wheel_to_body(wheels[:, 0], wheels[:, 1])
         idx = np.arange(len(self.spaces)) if active is None else np.flatnonzero(active)
@@ -163,6 +168,24 @@ class BatchPhysics:
         for b in idx[np.array(near, dtype=bool)].tolist():
             self.contact[b] = self.spaces[b].in_contact()
         return wheels
+
+    def _step_one(self, left, right):
+        """:meth:`step` for a lone world, wheel speeds (rad/s) as Python numbers: the same float
+        operations in the same order (sines and cosines from NumPy, as in the batch; twin-tested)."""
+        left = min(max(left, -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
+        right = min(max(right, -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
+        v = 0.5 * WHEEL_RADIUS * (left + right)  # wheel_to_body
+        w = WHEEL_RADIUS * (right - left) / AXLE_LENGTH
+        half_turn = 0.5 * w * self.dt  # chord_velocities
+        mid = float(self.poses[0, 2]) + half_turn
+        sin_half, sin_mid = np.sin(np.array([half_turn, mid])).tolist()
+        chord = v * (sin_half / half_turn if half_turn != 0.0 else 1.0)
+        vx, vy = chord * float(np.cos(mid)), chord * sin_mid
+        (pose,), (free,), (near,) = self._advance([0], [vx], [vy], [w])
+        self.poses[0] = pose
+        self._free[0] = free
+        self.contact[0] = self.spaces[0].in_contact() if near else False
+        return np.array([[left, right]])
 
     def _surroundings(self, b, x, y):
         """(free, near, anchor) for the robot of world ``b`` at (x, y) m: no solid close
