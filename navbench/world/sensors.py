@@ -6,11 +6,13 @@ ranges are metres; poses are (x, y, theta) in m, m, rad.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from navbench.world import epuck, raycast
+from navbench.world.raycast import TWO_PI
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,10 @@ class Odometry:
 
     def update(self, old_poses, new_poses, slip=None):
         """Advance with the true poses before and after a step; ``slip``: (B, 2) relative noise."""
+        if len(old_poses) == 1 and slip is None:
+            old, new = old_poses[0].tolist(), new_poses[0].tolist()
+            if all(map(math.isfinite, old + new)):
+                return self._update_one(old, new)
         delta = new_poses - old_poses  # (B, 3)
         dtheta = raycast.wrap_angle(delta[:, 2])
         mid = old_poses[:, 2] + 0.5 * dtheta
@@ -189,3 +195,25 @@ class Odometry:
         self.pose[:, 0] += ds_o * np.cos(heading)
         self.pose[:, 1] += ds_o * np.sin(heading)
         self.pose[:, 2] += dth_o
+
+    def _update_one(self, old, new):
+        """:meth:`update` for one robot without slip, on Python numbers: the same float operations
+        in the same order (sines and cosines from NumPy, as in the batch; twin-tested)."""
+        dx, dy, turn = new[0] - old[0], new[1] - old[1], new[2] - old[2]
+        dtheta = turn - TWO_PI * math.floor((turn + math.pi) / TWO_PI)  # raycast.wrap_angle
+        mid = old[2] + 0.5 * dtheta
+        ds = dx * float(np.cos(mid)) + dy * float(np.sin(mid))
+        half = 0.5 * epuck.AXLE_LENGTH * dtheta
+        a0, a1 = self.angles[0].tolist()
+        a0, a1 = a0 + (ds - half) / epuck.WHEEL_RADIUS, a1 + (ds + half) / epuck.WHEEL_RADIUS
+        self.angles[0] = a0, a1
+        res = self.resolution
+        r0, r1 = (round(a0 / res) * res, round(a1 / res) * res) if res > 0 else (a0, a1)  # round: half to even
+        old_r0, old_r1 = self.readings[0].tolist()
+        self.readings = np.array([[r0, r1]])
+        inc0, inc1 = r0 - old_r0, r1 - old_r1
+        ds_o = 0.5 * epuck.WHEEL_RADIUS * (inc0 + inc1)
+        dth_o = epuck.WHEEL_RADIUS * (inc1 - inc0) / epuck.AXLE_LENGTH
+        x, y, theta = self.pose[0].tolist()
+        heading = theta + 0.5 * dth_o
+        self.pose[0] = x + ds_o * float(np.cos(heading)), y + ds_o * float(np.sin(heading)), theta + dth_o
