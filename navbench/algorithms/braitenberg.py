@@ -99,6 +99,8 @@ class BraitenbergLidar(Controller):
         turn = weighted_sum(diff, self.coefficients)
         wheels = np.stack([p.base_speed + turn, p.base_speed - turn], axis=1)
         head_on = obs["lidar"][:, self.front].min(axis=1) < p.escape_distance
+        if not (head_on.any() or self.escaping.any()):  # nobody escapes or starts to: the rule changes nothing
+            return wheels, no_failure(obs)
         left_free = proximity[:, self.window].sum(axis=1) < proximity[:, self.mirror].sum(axis=1)
         start = head_on & (self.escaping == 0)
         self.escaping = np.where(start, np.where(left_free, 1.0, -1.0), np.where(head_on, self.escaping, 0.0))
