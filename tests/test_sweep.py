@@ -172,6 +172,20 @@ def test_check_validates_and_estimates_without_writing(tmp_path, capsys, monkeyp
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml"]
 
 
+def test_the_estimate_counts_control_steps_and_the_physics_backend(tmp_path):
+    """Halving the control step nearly doubles the estimated time (sensors and controllers run
+    per step; the physics sub-steps per simulated second); the kinematic backend costs less."""
+    from navbench.sweep import check
+
+    def wall(extra):
+        return check(write(tmp_path, SMALL + extra, name=f"c{len(extra)}.yaml"), workers=1)[2].wall_seconds
+
+    base = wall("")
+    assert wall("dt: 0.016\n") == pytest.approx(1.65 * base)
+    assert wall("dt: 0.001\n") > 20 * base
+    assert base > wall("physics: kinematic\n") > 0.7 * base
+
+
 def test_shipped_configs_are_valid(capsys):
     from pathlib import Path
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from navbench.world.epuck import CONTROL_STEP
 from navbench.sweep.config import ConfigError, SuiteConfig, SweepConfig, expand, load_config
 from navbench.sweep.grid_sweep import GridConfig
 from navbench.sweep.executors import EXECUTORS, ExecutorError, default_workers, make_batches
@@ -24,9 +25,13 @@ from navbench.sweep.runner import run_batch
 from navbench.fileio import atomic_write
 from navbench.sweep.storage import RunStore, read_series, write_tables
 
-#: Simulated robot-seconds per wall-clock second per core, measured on the 2-core development machine
-#: (IR sensors, 16 worlds in a batch); a lidar costs about three times more.
-ROBOT_SECONDS_PER_CORE = {"ir": 900.0, "lidar": 500.0}  #: measured in 64-world batches (`navbench bench`)
+#: Simulated robot-seconds per wall-clock second per core at the 32 ms control step on the pymunk
+#: backend, rounded down from `navbench bench` on the 2-core development machine (64-world batches)
+ROBOT_SECONDS_PER_CORE = {"ir": 900.0, "lidar": 500.0}
+#: the share of a 32 ms step's cost that its physics sub-steps take, by backend (`navbench bench`: about
+#: a third on pymunk, and the kinematic backend's whole step is about 0.8x pymunk's at 64 worlds); the
+#: rest (sensors, controllers, coverage) is paid once per control step
+PHYSICS_SHARE = {"pymunk": 0.35, "kinematic": 0.14}
 BYTES_PER_RUN_SECOND = 40.0  #: trajectory at 1 Hz plus coverage rows, compressed
 MAX_HOURS = 24.0
 
@@ -64,9 +69,16 @@ def estimate(config, runs, workers=None):
     wall = 0.0
     for r in runs:
         kind = "lidar" if "lidar" in registry.get(r.algorithm.name).sensors else "ir"
-        wall += r.duration / ROBOT_SECONDS_PER_CORE[kind]
+        wall += r.duration / ROBOT_SECONDS_PER_CORE[kind] * _relative_cost(r.dt, r.physics)
     wall /= max(1, workers or default_workers())
     return Estimate(len(runs), robot_seconds, wall, robot_seconds * BYTES_PER_RUN_SECOND * config.trajectory_hz)
+
+
+def _relative_cost(dt, physics):
+    """Cost of a simulated second at control step ``dt`` (s) on ``physics``, relative to 32 ms on pymunk:
+    the physics sub-steps cost the same per simulated second whatever ``dt``; the rest is paid per step."""
+    per_step = 1.0 - PHYSICS_SHARE["pymunk"]
+    return PHYSICS_SHARE[physics] + per_step * CONTROL_STEP / dt
 
 
 def check(config_path, quick=False, workers=None):
