@@ -122,21 +122,23 @@ def scenario_result(name, n_steps, repeats=3):
 
 
 class _Controllers:
-    """The controllers of a batch, one per algorithm, acting on their members' rows (as the episode loop does)."""
+    """The controllers of a batch, one per algorithm, acting on their members' rows, with the
+    randomness the episode loop gives them (members side by side, as the loop orders them)."""
 
     def __init__(self, episodes, obs):
         from navbench.algorithms import registry
-        from navbench.episode import _subset
+        from navbench.episode import _as_slice, _subset
         from navbench.world.noise import Streams
 
         self._subset = _subset
         self.groups = []
         for name in dict.fromkeys(ep.algorithm for ep in episodes):
             members = np.array([i for i, ep in enumerate(episodes) if ep.algorithm == name])
+            streams = Streams((episodes[i].world.hash, episodes[i].world.params.get("seed"), episodes[i].seed)
+                              for i in members)
             controller = registry.get(name)({})
-            controller.reset(_subset(obs, members), Streams((episodes[i].world.hash, None, episodes[i].seed)
-                                                            for i in members))
-            self.groups.append((controller, members))
+            controller.reset(_subset(obs, _as_slice(members)), streams)
+            self.groups.append((controller, _as_slice(members)))
 
     def act(self, obs):
         wheels = np.zeros((len(obs["pose"]), 2))
@@ -153,7 +155,9 @@ class _Recording:
         from navbench.algorithms import registry
         from navbench.episode import _sensor_config
 
-        self.episodes = scenario_episodes(name, n_steps)[:batch]
+        episodes = scenario_episodes(name, n_steps)[:batch]
+        order = list(dict.fromkeys(ep.algorithm for ep in episodes))  # each algorithm's runs side by side
+        self.episodes = sorted(episodes, key=lambda ep: order.index(ep.algorithm))
         self.config = _sensor_config(registry.get(self.episodes[0].algorithm)({}), True)
         self.sim = sim = self.simulation()
         self.observations = [_observation(sim)]
@@ -174,9 +178,10 @@ class _Recording:
 
 
 def _observation(sim):
+    """The observation the episode loop gives controllers (with steps, starts and goals)."""
     obs = sim.observe()
-    obs.update(step=sim.step_count, dt=sim.dt, start=np.zeros((sim.n_worlds, 3)),
-               goal=np.full((sim.n_worlds, 2), np.nan))
+    obs.update(step=sim.step_count, dt=sim.dt, start=np.array([w.start for w in sim.worlds], dtype=float),
+               goal=np.array([w.goal if w.goal is not None else (np.nan, np.nan) for w in sim.worlds], dtype=float))
     return obs
 
 

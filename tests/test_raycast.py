@@ -362,6 +362,23 @@ def test_a_lone_fan_tests_every_pair_and_still_matches_the_batch(poses, targets,
         assert np.array_equal(alone.cast(origins[k : k + 1], headings[k : k + 1])[0], batch[k]), NAMES[k]
 
 
+@pytest.mark.parametrize("offset", [0.0, 1e-17, -1e-17, 2e-16, -2e-16])
+def test_a_lone_fan_on_a_circle_edge_matches_the_batch(offset):
+    """Origins within rounding of a true circle's edge (where "outside by its distance" and
+    "inside by its power" can disagree): the lone fan falls back to the interval path, so it
+    still matches the batch."""
+    world = scenario("circle_room")
+    cx, cy, r = world.circles[0]
+    alone = raycast.FanCaster(raycast.BatchGeometry.from_arrays([(world.segments, world.circles)]), 36, 2 * math.pi, 1.0)
+    batch = raycast.FanCaster(raycast.BatchGeometry.from_arrays([(world.segments, world.circles)] * 2), 36,
+                              2 * math.pi, 1.0)
+    for turn in np.linspace(0.0, 2 * math.pi, 400):
+        origin = np.array([[cx + (r + offset) * math.cos(turn), cy + (r + offset) * math.sin(turn)]])
+        heading = np.array([turn])
+        both = batch.cast(np.vstack([origin, origin + 0.3]), np.r_[heading, heading])
+        assert np.array_equal(alone.cast(origin, heading)[0], both[0]), (offset, turn)
+
+
 @settings(max_examples=30, deadline=None)
 @given(origins=all_world_origins(), headings=headings_st, seed=st.integers(0, 2**32 - 1),
        slack=st.sampled_from([0.01, 0.05, 0.3]), **fan_params)

@@ -252,16 +252,19 @@ def test_noise_drawn_ahead_is_the_noise_of_each_step(batch, monkeypatch):
 @pytest.mark.parametrize("resolution", [0.0, 2 * np.pi / 1000])
 def test_odometry_of_one_robot_is_its_row_of_a_batch(resolution):
     """A lone robot's odometry runs on Python numbers: encoders and pose equal its row of a batch
-    to the bit, through small steps, spins past pi (wrapped) and quantisation ties."""
+    to the bit (signed zeros included), through tiny backward moves, small steps, spins past pi
+    (wrapped) and quantisation ties."""
     rng = np.random.default_rng(5)
     start = np.array([[0.3, -0.2, 3.0], [1.0, 1.0, -1.0]])
     alone, batch = sensors.Odometry(start[:1], resolution), sensors.Odometry(start, resolution)
     pose = start.copy()
     for step in range(500):
         move = rng.normal(scale=[0.004, 0.004, 0.2], size=(2, 3)) * (10.0 if step % 50 == 0 else 1.0)
+        if step < 3:  # a first move slightly backwards: encoders round to -0.0
+            move = np.array([[-1e-5 * np.cos(start[0, 2]), -1e-5 * np.sin(start[0, 2]), 0.0]] * 2)
         new = pose + move
         alone.update(pose[:1], new[:1])
         batch.update(pose, new)
         pose = new
-        assert np.array_equal(alone.readings[0], batch.readings[0])
-        assert np.array_equal(alone.pose[0], batch.pose[0])
+        assert alone.readings[0].tobytes() == batch.readings[0].tobytes()
+        assert alone.pose[0].tobytes() == batch.pose[0].tobytes()

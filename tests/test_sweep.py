@@ -182,7 +182,7 @@ def test_the_estimate_counts_control_steps_and_the_physics_backend(tmp_path):
 
     base = wall("")
     assert wall("dt: 0.016\n") == pytest.approx(1.65 * base)
-    assert wall("dt: 0.001\n") > 20 * base
+    assert wall("dt: 0.001\n") == pytest.approx((0.35 * 4 + 0.65 * 32) * base)  # 1 ms sub-steps: 4x as many
     assert base > wall("physics: kinematic\n") > 0.7 * base
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from navbench.world.epuck import CONTROL_STEP
+from navbench.world.kinematic import default_substeps
 from navbench.sweep.config import ConfigError, SuiteConfig, SweepConfig, expand, load_config
 from navbench.sweep.grid_sweep import GridConfig
 from navbench.sweep.executors import EXECUTORS, ExecutorError, default_workers, make_batches
@@ -76,9 +77,10 @@ def estimate(config, runs, workers=None):
 
 def _relative_cost(dt, physics):
     """Cost of a simulated second at control step ``dt`` (s) on ``physics``, relative to 32 ms on pymunk:
-    the physics sub-steps cost the same per simulated second whatever ``dt``; the rest is paid per step."""
-    per_step = 1.0 - PHYSICS_SHARE["pymunk"]
-    return PHYSICS_SHARE[physics] + per_step * CONTROL_STEP / dt
+    the physics share scales with the sub-steps per simulated second, the rest with the control steps."""
+    steps = CONTROL_STEP / dt  # control steps per simulated second, relative to 32 ms
+    substeps = steps * default_substeps(dt) / default_substeps(CONTROL_STEP)
+    return PHYSICS_SHARE[physics] * substeps + (1.0 - PHYSICS_SHARE["pymunk"]) * steps
 
 
 def check(config_path, quick=False, workers=None):

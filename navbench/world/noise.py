@@ -168,6 +168,7 @@ class NormalBlock:
         if self._first is None or not 0 <= step - self._first < self.ahead:
             steps = np.arange(step, step + self.ahead, dtype=np.uint64)[:, None, None]
             self._first, self._block = step, self._normals(self.keys, steps * self.width + self.offset)
+            self._block.flags.writeable = False  # handed out as views: nobody may change them
         return self._block[step - self._first]
 
 
@@ -195,6 +196,7 @@ class BeamNormals:
             u = _uniform_bits(self.keys[None, :, None], counters[:, None, :])  # (ahead, B, 2n)
             z = _box_muller(u[..., : self.n], u[..., self.n :])
             self._first, self._block = step, z.reshape(self.ahead, -1)
+            self._block.flags.writeable = False
         rows = self._block[step - self._first]
         if len(idx) != len(self.keys):
             rows = rows.reshape(len(self.keys), self.n)[idx].ravel()

@@ -242,8 +242,8 @@ class Grid:
         return tuple(out)
 
 
-#: m, how far off every segment a lone fan's origin must be for :meth:`FanCaster._cast_one` (a robot's
-#: centre is a body radius off)
+#: m, how far clear of every primitive a lone fan's origin must be for :meth:`FanCaster._cast_one` (a
+#: robot's centre is a body radius off)
 LONE_CLEARANCE = 1e-6
 
 _NONE = np.zeros(0, dtype=np.int64)
@@ -363,7 +363,7 @@ class FanCaster:
         self.n_beams, self.fov, self.max_range, self.slack = int(n_beams), float(fov), float(max_range), slack
         self.angles = fan_angles(self.n_beams, self.fov)  # (n_beams,) relative to the heading
         self._centres = np.full((geometry.n_worlds, 2), np.inf)  # where each list was gathered
-        self._lone_clear = False  # one robot, off every segment: _cast_one serves it
+        self._lone_clear = False  # one robot, clear of every primitive: _cast_one serves it
         self._keep(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
     def cast(self, origins, headings):
@@ -411,8 +411,9 @@ class FanCaster:
         saves, so every (candidate, beam) pair is tested, with the same operations
         as :func:`_fan_segments` and :func:`_fan_circles`. The beams outside a
         segment's interval miss it, so the ranges are the same to the bit, as long
-        as the origin is off every segment (:attr:`_lone_clear`): an origin on a
-        segment's line makes its interval degenerate.
+        as the origin is clear of every primitive (``_lone_clear``): an origin on a
+        segment's line makes its interval degenerate, one within rounding of a
+        circle's edge may count as inside it here and outside there.
         """
         theta = heading + self.angles
         dx, dy = np.cos(theta), np.sin(theta)  # (n_beams,)
@@ -447,8 +448,9 @@ class FanCaster:
             circs = np.concatenate([self._circs[~moved[self._wc]], circs])
         self._keep(segs, circs)
         if len(origins) == 1:  # one robot: may every pair be tested? (see _cast_one)
-            (x, y), s = self._centres[0], self._s
-            gap = point_segment_distance(x, y, s[:, 0], s[:, 1], s[:, 2], s[:, 3]).min(initial=np.inf)
+            (x, y), s, c = self._centres[0], self._s, self._c
+            gap = min(point_segment_distance(x, y, s[:, 0], s[:, 1], s[:, 2], s[:, 3]).min(initial=np.inf),
+                      (np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]).min(initial=np.inf))
             self._lone_clear = bool(gap > 0.5 * self.slack + LONE_CLEARANCE)
 
     def _keep(self, segs, circs):

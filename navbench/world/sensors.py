@@ -150,6 +150,11 @@ def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):
     return out.reshape(ranges.shape)
 
 
+def _rint(q):
+    """``np.rint`` of a Python float: half to even, the sign kept (-0.3 -> -0.0), inf and NaN unchanged."""
+    return math.copysign(round(q), q) if math.isfinite(q) else q
+
+
 class Odometry:
     """Wheel encoders and dead-reckoned pose for B robots.
 
@@ -208,7 +213,7 @@ class Odometry:
         a0, a1 = a0 + (ds - half) / epuck.WHEEL_RADIUS, a1 + (ds + half) / epuck.WHEEL_RADIUS
         self.angles[0] = a0, a1
         res = self.resolution
-        r0, r1 = (round(a0 / res) * res, round(a1 / res) * res) if res > 0 else (a0, a1)  # round: half to even
+        r0, r1 = (_rint(a0 / res) * res, _rint(a1 / res) * res) if res > 0 else (a0, a1)
         old_r0, old_r1 = self.readings[0].tolist()
         self.readings = np.array([[r0, r1]])
         inc0, inc1 = r0 - old_r0, r1 - old_r1
