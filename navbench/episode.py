@@ -174,11 +174,12 @@ def _run_batch(items, config, dt, physics):
             if f.any():  # rarely: most controllers never fail
                 failed[members] |= f & active[members]
         old = obs["pose"]
-        obs = _extend(sim.step(wheels, active), sim, starts, goals)
+        moving = None if active.all() else active  # None: every world, the engine's fast path
+        obs = _extend(sim.step(wheels, moving), sim, starts, goals)
         k += 1
         t = k * dt
         motion.update(old, obs["pose"], obs["contact"], t, active)
-        coverage.update(old[:, :2], obs["pose"][:, :2], active)
+        coverage.update(old[:, :2], obs["pose"][:, :2], moving)
         frac = coverage.fraction
         newly = active[:, None] & np.isnan(t_cov) & (frac[:, None] >= reached_at)
         t_cov[newly] = t

@@ -80,6 +80,7 @@ class Simulation:
         resolution = sensors.encoder_resolution if sensors.noise else 0.0
         self.odometry = sensors_mod.Odometry(self.physics.poses, resolution)
         self.step_count = 0
+        self._every = np.arange(self.n_worlds)  # idx when every world is active
         self._subsets = {}
         widths = {"ir": 8, "ground": 3, "lidar": sensors.lidar_beams}
         self._last = {k: np.zeros((self.n_worlds, n)) for k, n in widths.items() if getattr(sensors, k)}
@@ -139,9 +140,9 @@ class Simulation:
         the others keep their last readings.
         """
         cfg = self.config
-        idx = np.arange(self.n_worlds) if active is None else np.flatnonzero(active)
+        idx = self._every if active is None else np.flatnonzero(active)
         _, lines, line_world, floor, fan = self._subset(idx)
-        poses = self.physics.poses[idx]
+        poses = self.physics.poses if active is None else self.physics.poses[idx]  # read only
         obs = self._last
         noise = self._noise(idx)
         obs.update(pose=self.physics.poses, odometry=self.odometry.pose, encoders=self.odometry.readings,
