@@ -191,7 +191,8 @@ def test_clearance_bound_gives_what_a_query_every_step_gives(dt):
     rng = np.random.default_rng(3)
     info, skipped, touched = ffi.new("cpPointQueryInfo *"), 0, 0
     for step in range(300):
-        wheels = rng.uniform(-6.28, 6.28, size=(len(worlds), 2)) if step % 20 == 0 else wheels
+        if step % 20 == 0:
+            wheels = rng.uniform(-6.28, 6.28, size=(len(worlds), 2))
         before = [a for a in phys._anchors]
         phys.step(wheels)
         skipped += sum(a is b for a, b in zip(before, phys._anchors))
