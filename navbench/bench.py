@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import functools
 import os
-import resource
 import statistics
 import time
 
@@ -299,19 +298,31 @@ PERFORMANCE_NOTES = {
 
 
 def sweep_result(config_path, quick=True, workers=None):
-    """Run a sweep config into a temporary folder: wall time, real-time factor, peak memory per worker."""
+    """Run a sweep config with ``navbench sweep`` in a process of its own, into a temporary folder:
+    wall time, real-time factor, peak memory of that process and of each of its workers."""
+    import json
+    import subprocess
+    import sys
     import tempfile
 
-    from navbench.sweep import check, run_sweep
+    from navbench.sweep import check
     from navbench.sweep.executors import default_workers
 
     _, runs, cost, _ = check(config_path, quick=quick)
     n_workers = int(workers or default_workers())
-    with tempfile.TemporaryDirectory() as tmp, _PeakMemory() as memory:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "sweep")
+        cmd = [sys.executable, "-m", "navbench", "sweep", os.fspath(config_path), "--out", out,
+               "--workers", str(n_workers), "--no-progress"] + (["--quick"] if quick else [])
         t0 = time.perf_counter()
-        counts, _ = run_sweep(config_path, out=os.path.join(tmp, "sweep"), workers=n_workers, quick=quick,
-                              progress=False, log=lambda *a: None)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        with _PeakMemory(proc.pid) as memory:
+            _, err = proc.communicate()
         wall = time.perf_counter() - t0
+        if proc.returncode not in (0, 1):  # 1: some runs failed (counted below)
+            raise RuntimeError(f"navbench sweep exited {proc.returncode}: {err.strip()[-500:]}")
+        with open(os.path.join(out, "manifest.json")) as f:
+            counts = json.load(f)["counts"]
     return {
         "config": os.fspath(config_path),
         "quick": quick,
@@ -323,20 +334,22 @@ def sweep_result(config_path, quick=True, workers=None):
         "real_time_factor": cost.robot_seconds / wall,
         "robot_s_per_s_per_worker": cost.robot_seconds / wall / n_workers,
         "robot_steps_per_s_per_worker": cost.robot_seconds / CONTROL_STEP / wall / n_workers,
-        "peak_mb_per_worker": memory.workers_mb if n_workers > 1 else memory.self_mb,
-        "peak_mb_main_process": memory.self_mb,
+        "peak_mb_per_worker": memory.children_mb if n_workers > 1 else memory.root_mb,
+        "peak_mb_main_process": memory.root_mb,
     }
 
 
 class _PeakMemory:
-    """Peak resident memory (MB) of this process and of its child processes while the block runs,
-    polled every 0.5 s (Linux; elsewhere this process's peak over its whole life)."""
+    """Peak resident memory (MB) of process ``pid`` and of each of its child processes while the
+    block runs, from their high-water marks (VmHWM), polled every 0.25 s (Linux; 0 elsewhere)."""
+
+    def __init__(self, pid):
+        self.pid = int(pid)
+        self.root_mb = self.children_mb = 0.0
 
     def __enter__(self):
         import threading
 
-        self.workers_mb = 0.0
-        self.self_mb, self._self_polled = 0.0, False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
         self._thread.start()
@@ -345,32 +358,34 @@ class _PeakMemory:
     def __exit__(self, *exc):
         self._stop.set()
         self._thread.join()
-        if not self._self_polled:  # no /proc: the whole life of this process (kB on Linux)
-            self.self_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         return False
 
     def _poll(self):
-        """Peak resident memory of the children (their high-water marks) and of this process while
-        the block runs (its resident size, polled: its high-water mark would count earlier work)."""
-        me = str(os.getpid())
-        while not self._stop.wait(0.5):
+        while True:
+            self._sample()
+            if self._stop.wait(0.25):
+                return
+
+    def _sample(self):
+        root = str(self.pid)
+        self.root_mb = max(self.root_mb, _high_water_mb(root))
+        for pid in (p for p in os.listdir("/proc") if p.isdigit()) if os.path.isdir("/proc") else ():
             try:
-                with open("/proc/self/status") as f:
-                    rss = next((line.split()[1] for line in f if line.startswith("VmRSS:")), None)
-                if rss is not None:
-                    self.self_mb, self._self_polled = max(self.self_mb, int(rss) / 1024), True
-            except OSError:
-                pass
-            for pid in (p for p in os.listdir("/proc") if p.isdigit()) if os.path.isdir("/proc") else ():
-                try:
-                    with open(f"/proc/{pid}/stat") as f:
-                        if f.read().rsplit(")", 1)[1].split()[1] != me:
-                            continue
-                    with open(f"/proc/{pid}/status") as f:
-                        hwm = next((line.split()[1] for line in f if line.startswith("VmHWM:")), "0")
-                    self.workers_mb = max(self.workers_mb, int(hwm) / 1024)
-                except (OSError, IndexError, ValueError):
-                    continue
+                with open(f"/proc/{pid}/stat") as f:
+                    if f.read().rsplit(")", 1)[1].split()[1] != root:
+                        continue
+            except (OSError, IndexError):
+                continue
+            self.children_mb = max(self.children_mb, _high_water_mb(pid))
+
+
+def _high_water_mb(pid):
+    """VmHWM of process ``pid`` in MB (0 if it is gone or there is no /proc)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return int(next((line.split()[1] for line in f if line.startswith("VmHWM:")), "0")) / 1024
+    except (OSError, ValueError):
+        return 0.0
 
 
 # ---------------------------------------------------------------- all

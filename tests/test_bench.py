@@ -33,3 +33,19 @@ def test_backend_comparison_reports_both_backends_and_the_speedup(monkeypatch):
     assert set(out["scenarios"]) == {"vacuum_3_pymunk", "vacuum_3_kinematic"}
     assert out["ratios"]["vacuum_3_kinematic_speedup"] > 0
     assert bench.scenario_episodes("vacuum_3_kinematic", 2)[0].physics == "kinematic"
+
+
+def test_sweep_benchmark_runs_navbench_sweep_in_its_own_process(tmp_path):
+    """Scenario 4 runs `navbench sweep` as a user would, in a process of its own, and reports its
+    runs, throughput and the peak memory of that process (and of its workers)."""
+    import sys
+
+    from navbench import bench
+
+    config = tmp_path / "tiny.yaml"
+    config.write_text("algorithms: [random, spiral]\nworlds: [{scenario: empty_room}]\nseeds: 2\nduration: 3\n")
+    res = bench.sweep_result(config, quick=False, workers=2)
+    assert res["runs"] == 4 and res["failed"] == 0 and res["workers"] == 2
+    assert res["real_time_factor"] > 0
+    if sys.platform.startswith("linux"):
+        assert res["peak_mb_main_process"] > 20 and res["peak_mb_per_worker"] > 20
