@@ -408,8 +408,8 @@ class FanCaster:
         """One fan, every candidate against every beam: (1, n_beams) m.
 
         For one robot the beam-interval bookkeeping costs more than the pairs it
-        saves, so every (candidate, beam) pair is tested, with the same operations
-        as :func:`_fan_segments` and :func:`_fan_circles`. The beams outside a
+        saves, so every (candidate, beam) pair is tested, by :func:`_fan_segments`
+        and :func:`_fan_circles` on (candidate, beam) grids. The beams outside a
         segment's interval miss it, so the ranges are the same to the bit, as long
         as the origin is clear of every primitive (``_lone_clear``): an origin on a
         segment's line makes its interval degenerate, one within rounding of a
@@ -417,22 +417,11 @@ class FanCaster:
         """
         theta = heading + self.angles
         dx, dy = np.cos(theta), np.sin(theta)  # (n_beams,)
-        s, (ex, ey), c = self._s, self._edges, self._c
-        wx, wy = s[:, 0] - ox, s[:, 1] - oy
-        cross = (wx * ey - wy * ex)[:, None]
-        ex, ey, wx, wy = ex[:, None], ey[:, None], wx[:, None], wy[:, None]  # (S, 1) against (n_beams,)
+        every = np.s_[:, None]  # each candidate's terms as a column, against every beam
+        c = self._c
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            denom = dx * ey - dy * ex
-            t = cross / denom
-            u = (wx * dy - wy * dx) / denom
-            best = np.where((t >= 0.0) & (u >= 0.0) & (u <= 1.0), t, np.inf).min(axis=0, initial=self.max_range)
-            cwx, cwy = (ox - c[:, 0])[:, None], (oy - c[:, 1])[:, None]  # origin minus centre, (C, 1)
-            power = cwx * cwx + cwy * cwy - self._r2[:, None]
-            b = dx * cwx + dy * cwy
-            disc = b * b - power
-            t = -b - np.sqrt(disc)
-            t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
-            t = np.where(power <= 0.0, 0.0, t)
+            best = _fan_segments(self._edges, self._s, ox, oy, every, dx, dy).min(axis=0, initial=self.max_range)
+            t = _fan_circles(self._r2, c[:, 0] - ox, c[:, 1] - oy, every, dx, dy)
         return np.minimum(best, t.min(axis=0, initial=np.inf), out=best)[None, :]
 
     def _gather(self, origins):
