@@ -17,8 +17,7 @@ import pymunk
 import shapely
 from pymunk._chipmunk import ffi, lib
 
-from navbench.world.epuck import (AXLE_LENGTH, BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, WHEEL_RADIUS,
-                                  wheel_to_body)
+from navbench.world.epuck import BODY_MASS, BODY_RADIUS, MAX_WHEEL_SPEED, WHEEL_RADIUS, wheel_to_body
 from navbench.world.geometry import _polygon_parts
 from navbench.world.kinematic import MAX_DRIVE_FORCE, MAX_DRIVE_TORQUE, chord_velocities
 
@@ -174,8 +173,7 @@ class BatchPhysics:
         operations in the same order (sines and cosines from NumPy, as in the batch; twin-tested)."""
         left = min(max(left, -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
         right = min(max(right, -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
-        v = 0.5 * WHEEL_RADIUS * (left + right)  # wheel_to_body
-        w = WHEEL_RADIUS * (right - left) / AXLE_LENGTH
+        v, w = wheel_to_body(left, right)
         half_turn = 0.5 * w * self.dt  # chord_velocities
         mid = float(self.poses[0, 2]) + half_turn
         sin_half, sin_mid = np.sin(np.array([half_turn, mid])).tolist()
