@@ -125,6 +125,22 @@ def _ahead(per_step):
     return steps if steps >= MIN_AHEAD else 1
 
 
+class _LookAhead:
+    """The numbers of ``ahead`` consecutive steps, drawn in one pass by ``draw(first_step)`` (an array
+    with a leading step axis) and kept, read-only, until a step outside them is asked for."""
+
+    def __init__(self, ahead, draw):
+        self.ahead, self._draw = ahead, draw
+        self._first, self._block = None, None
+
+    def rows(self, step):
+        """The numbers of ``step`` (int)."""
+        if self._first is None or not 0 <= step - self._first < self.ahead:
+            self._first, self._block = step, self._draw(step)
+            self._block.flags.writeable = False  # handed out as views: nobody may change them
+        return self._block[step - self._first]
+
+
 class NormalBlock:
     """Standard normals of several streams in one pass: the same numbers as
     ``normal(keys_s, step, n_s)`` for each stream s, for a fraction of the calls.
@@ -148,11 +164,11 @@ class NormalBlock:
         self.slices = {k: slice(int(bounds[i]), int(bounds[i + 1])) for i, k in enumerate(names)}
         self.half = int(bounds[-1])
         self.ahead = _ahead(self.keys.size)
-        self._first, self._block = None, None  # the look-ahead block: first step, (ahead, B, half) normals
+        self._cache = _LookAhead(self.ahead, self._ahead_block)
 
     def draw(self, step, idx):
         if self.ahead > 1:
-            z = self._ahead_rows(int(step))
+            z = self._cache.rows(int(step))
             z = z if len(idx) == len(self.keys) else z[idx]
         else:
             keys = self.keys if len(idx) == len(self.keys) else self.keys[idx]  # idx: sorted, unique
@@ -163,13 +179,10 @@ class NormalBlock:
         u = _uniform_bits(keys, counters)
         return _box_muller(u[..., : self.half], u[..., self.half :])
 
-    def _ahead_rows(self, step):
-        """(B, half) normals of ``step`` from the look-ahead block (drawn anew when it does not hold it)."""
-        if self._first is None or not 0 <= step - self._first < self.ahead:
-            steps = np.arange(step, step + self.ahead, dtype=np.uint64)[:, None, None]
-            self._first, self._block = step, self._normals(self.keys, steps * self.width + self.offset)
-            self._block.flags.writeable = False  # handed out as views: nobody may change them
-        return self._block[step - self._first]
+    def _ahead_block(self, first):
+        """(ahead, B, half) normals of the steps from ``first``."""
+        steps = np.arange(first, first + self.ahead, dtype=np.uint64)[:, None, None]
+        return self._normals(self.keys, steps * self.width + self.offset)
 
 
 class BeamNormals:
@@ -184,20 +197,20 @@ class BeamNormals:
     def __init__(self, keys, n):
         self.keys, self.n = np.asarray(keys, dtype=np.uint64), int(n)
         self.ahead = _ahead(2 * len(self.keys) * self.n)
-        self._first, self._block = None, None  # first step, (ahead, B * n) normals
+        self._cache = _LookAhead(self.ahead, self._ahead_block)
 
     def at(self, step, idx, flat):
         step = int(step)
         if self.ahead == 1:
             return normal_at(self.keys[idx], step, self.n, flat)
-        if self._first is None or not 0 <= step - self._first < self.ahead:
-            counters = (np.arange(step, step + self.ahead, dtype=np.uint64)[:, None] * np.uint64(2 * self.n)
-                        + np.arange(2 * self.n, dtype=np.uint64))  # (ahead, 2n)
-            u = _uniform_bits(self.keys[None, :, None], counters[:, None, :])  # (ahead, B, 2n)
-            z = _box_muller(u[..., : self.n], u[..., self.n :])
-            self._first, self._block = step, z.reshape(self.ahead, -1)
-            self._block.flags.writeable = False
-        rows = self._block[step - self._first]
+        rows = self._cache.rows(step)
         if len(idx) != len(self.keys):
             rows = rows.reshape(len(self.keys), self.n)[idx].ravel()
         return rows[flat]
+
+    def _ahead_block(self, first):
+        """(ahead, B * n) normals of every beam of the steps from ``first``."""
+        counters = (np.arange(first, first + self.ahead, dtype=np.uint64)[:, None] * np.uint64(2 * self.n)
+                    + np.arange(2 * self.n, dtype=np.uint64))  # (ahead, 2n)
+        u = _uniform_bits(self.keys[None, :, None], counters[:, None, :])  # (ahead, B, 2n)
+        return _box_muller(u[..., : self.n], u[..., self.n :]).reshape(self.ahead, -1)
