@@ -52,15 +52,6 @@ FULL_SENSOR_ALGORITHM = f"{__name__}:FullSensorBraitenberg"
 VACUUM_METHODS = ("random", "zigzag", "spiral", "snake", "spiral_rect", "snake_lanes")
 
 
-def _median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def scenario_episodes(name, n_steps):
     """The episodes of a scenario, ``n_steps`` control steps long.
 
@@ -135,9 +126,10 @@ class _Controllers:
             members = np.array([i for i, ep in enumerate(episodes) if ep.algorithm == name])
             streams = Streams((episodes[i].world.hash, episodes[i].world.params.get("seed"), episodes[i].seed)
                               for i in members)
+            members = _as_slice(members)
             controller = registry.get(name)({})
-            controller.reset(_subset(obs, _as_slice(members)), streams)
-            self.groups.append((controller, _as_slice(members)))
+            controller.reset(_subset(obs, members), streams)
+            self.groups.append((controller, members))
 
     def act(self, obs):
         wheels = np.zeros((len(obs["pose"]), 2))
@@ -152,20 +144,22 @@ class _Recording:
 
     def __init__(self, name, batch, n_steps):
         from navbench.algorithms import registry
-        from navbench.episode import _sensor_config
+        from navbench.episode import _extend, _sensor_config
 
         episodes = scenario_episodes(name, n_steps)[:batch]
         order = list(dict.fromkeys(ep.algorithm for ep in episodes))  # each algorithm's runs side by side
         self.episodes = sorted(episodes, key=lambda ep: order.index(ep.algorithm))
         self.config = _sensor_config(registry.get(self.episodes[0].algorithm)({}), True)
         self.sim = sim = self.simulation()
-        self.observations = [_observation(sim)]
+        worlds = [ep.world for ep in self.episodes]  # the observation as the loop extends it
+        starts = np.array([w.start for w in worlds], dtype=float)
+        goals = np.array([w.goal if w.goal is not None else (np.nan, np.nan) for w in worlds], dtype=float)
+        self.observations = [_extend(sim.observe(), sim, starts, goals)]
         controllers = _Controllers(self.episodes, self.observations[0])
         self.wheels, self.poses = [], [sim.physics.poses.copy()]
         for _ in range(n_steps):
             self.wheels.append(controllers.act(self.observations[-1]))
-            sim.step(self.wheels[-1])
-            self.observations.append(_observation(sim))
+            self.observations.append(_extend(sim.step(self.wheels[-1]), sim, starts, goals))
             self.poses.append(sim.physics.poses.copy())
 
     def simulation(self):
@@ -174,14 +168,6 @@ class _Recording:
 
         return Simulation([ep.world for ep in self.episodes], seeds=[ep.seed for ep in self.episodes],
                           sensors=self.config, physics=self.episodes[0].physics)
-
-
-def _observation(sim):
-    """The observation the episode loop gives controllers (with steps, starts and goals)."""
-    obs = sim.observe()
-    obs.update(step=sim.step_count, dt=sim.dt, start=np.array([w.start for w in sim.worlds], dtype=float),
-               goal=np.array([w.goal if w.goal is not None else (np.nan, np.nan) for w in sim.worlds], dtype=float))
-    return obs
 
 
 def _replay_time(setup, replay, repeats):
