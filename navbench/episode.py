@@ -156,45 +156,53 @@ def _run_batch(items, config, dt, physics):
     motion = MotionMetrics(obs["pose"], goals, np.array([ep.goal_tolerance for ep in episodes]), dt)
     coverage = CoverageGrid(worlds, standoff=np.array([ep.standoff for ep in episodes]))
     coverage.update(obs["pose"][:, :2], obs["pose"][:, :2])
-    reached_at = np.array(THRESHOLDS) - 1e-12  # coverage shares that count as reaching each threshold
-    t_cov = np.full((n, len(reached_at)), np.nan)
+    cov_times = _CoverageTimes(n)
     failed = np.zeros(n, dtype=bool)
     end_step = np.full(n, -1)
     recorder = _Recorder(episodes, dt)
     recorder.sample(0, obs["pose"], coverage.fraction, np.ones(n, dtype=bool))
     active = np.ones(n, dtype=bool)
+    n_active, next_end = n, int(steps.min())  # robots still running; the first step at which one ends
+    whole = len(groups) == 1 and _subset(obs, next(iter(groups.values()))[1]) is obs  # one controller drives all
     start_wall = time.perf_counter()
     k = 0
-    while active.any():
-        wheels = np.zeros((n, 2))
+    while n_active:
+        wheels = None if whole else np.zeros((n, 2))
         for controller, members in groups.values():
             w, f = controller.act(_subset(obs, members))
-            wheels[members] = w
+            if whole:
+                wheels = w
+            else:
+                wheels[members] = w
             f = np.asarray(f, dtype=bool)
             if f.any():  # rarely: most controllers never fail
                 failed[members] |= f & active[members]
         old = obs["pose"]
-        moving = None if active.all() else active  # None: every world, the engine's fast path
+        moving = None if n_active == n else active  # None: every world, the engine's fast path
         obs = _extend(sim.step(wheels, moving), sim, starts, goals)
         k += 1
         t = k * dt
-        motion.update(old, obs["pose"], obs["contact"], t, active)
+        motion.update(old, obs["pose"], obs["contact"], t, moving)
         coverage.update(old[:, :2], obs["pose"][:, :2], moving)
         frac = coverage.fraction
-        newly = active[:, None] & np.isnan(t_cov) & (frac[:, None] >= reached_at)
-        t_cov[newly] = t
+        cov_times.update(frac, t, active)
         recorder.sample(k, obs["pose"], frac, active)
+        if k < next_end and not any_goal_task:  # nobody's time is up, and no goal task can end early
+            continue
         ended = k >= steps
         if any_goal_task:
             ended |= is_goal_task & (motion.at_goal(obs["pose"]) | failed)
         done = active & ended
-        end_step[done] = k
-        recorder.finish(done, k, obs["pose"], frac)
-        active &= ~done
+        if done.any():
+            end_step[done] = k
+            recorder.finish(done, k, obs["pose"], frac)
+            active &= ~done
+            n_active = int(active.sum())
+            next_end = int(steps[active].min()) if n_active else k
     wall = time.perf_counter() - start_wall
     shortest = [_shortest(w) for w in worlds]
     return [
-        _result(items[b], b, end_step[b] * dt, obs["pose"][b], motion, coverage, t_cov[b], failed[b],
+        _result(items[b], b, end_step[b] * dt, obs["pose"][b], motion, coverage, cov_times.times[b], failed[b],
                 recorder, wall / n, shortest[b])
         for b in range(n)
     ]
@@ -274,6 +282,25 @@ class _Rows(Mapping):
         return len(self._obs)
 
 
+class _CoverageTimes:
+    """When each of B robots' coverage first reached each of :data:`THRESHOLDS`: ``times`` (B, 12) s,
+    NaN until reached. Coverage only grows, so a robot's reached thresholds are a prefix of them,
+    and a step only compares each robot's coverage with its next one."""
+
+    def __init__(self, n):
+        self.levels = np.array(THRESHOLDS) - 1e-12  # coverage shares that count as reaching each threshold
+        self.times = np.full((n, len(self.levels)), np.nan)
+        self._next = np.full(n, self.levels[0])  # each robot's next level; inf once it reached all
+
+    def update(self, frac, t, active):
+        """Record time ``t`` (s) for the levels that coverage ``frac`` (B,) reaches in ``active`` robots."""
+        if not (frac >= self._next).any():  # the common case: nobody reaches a new level
+            return
+        newly = active[:, None] & np.isnan(self.times) & (frac[:, None] >= self.levels)
+        self.times[newly] = t
+        self._next = np.append(self.levels, np.inf)[np.count_nonzero(~np.isnan(self.times), axis=1)]
+
+
 class _Recorder:
     """Decimated trajectories and coverage curves at each episode's rate.
 
@@ -289,12 +316,16 @@ class _Recorder:
         self._hz = float(self.hz[0]) if same else None  # one finite rate for all: sampled as one number
         self.last_bin = np.full(len(episodes), -1)
         self.last_k = np.full(len(episodes), -1)
+        self._bin = None  # the bin last sampled, with one rate for all
         self.snapshots = []  # (k, robot indices (M,), rows (M, 5): t, x, y, theta, coverage)
         self._series = None
 
     def sample(self, k, poses, frac, active):
         if self._hz is not None:  # the same float operations on one number
             bins = math.floor(k * self.dt * self._hz + 1e-9)
+            if bins == self._bin:  # this bin is sampled: every robot then due was stored
+                return
+            self._bin = bins
         else:
             bins = np.floor(k * self.dt * self.hz + 1e-9).astype(np.int64)
         due = active & (bins > self.last_bin)

@@ -204,3 +204,52 @@ def test_a_nan_move_marks_nothing_alone_or_in_a_batch():
         for active in ([True, False], [True, True]):
             grid.update(np.array([[np.nan, 1.0], [1.0, 1.0]]), np.array([[1.0, 1.0], [1.0, 1.0]]), np.array(active))
     assert grid.count[0] == 0 and grid.count[1] > 0
+
+
+def test_coverage_times_match_a_check_of_every_threshold_every_step():
+    """_CoverageTimes compares each robot with its next threshold only: the same times as testing
+    every threshold of every active robot at every step (its simple twin), NaN coverage included."""
+    from navbench.episode import _CoverageTimes
+    from navbench.metrics.coverage import THRESHOLDS
+
+    rng = np.random.default_rng(4)
+    n, steps = 12, 400
+    frac = np.maximum.accumulate(np.minimum(rng.random((steps, n)) ** 6 * 0.05, 1.0).cumsum(axis=0), axis=0)
+    frac = np.minimum(frac, 1.0)
+    frac[:, 3] = np.nan  # nothing coverable
+    frac[200:, 5] = 1.0 - 1e-13  # within the 1e-12 that counts as 100 %
+    ends = rng.integers(50, steps + 1, n)
+    fast, levels = _CoverageTimes(n), np.array(THRESHOLDS) - 1e-12
+    twin = np.full((n, len(levels)), np.nan)
+    for k in range(steps):
+        active = k < ends
+        fast.update(frac[k], k * 0.032, active)
+        newly = active[:, None] & np.isnan(twin) & (frac[k][:, None] >= levels)
+        twin[newly] = k * 0.032
+    np.testing.assert_array_equal(fast.times, twin)
+    assert np.isnan(fast.times[3]).all() and not np.isnan(fast.times[5]).any()
+    assert 0 < np.isnan(twin).sum() < twin.size - len(levels)  # some thresholds reached, some not
+
+
+def test_motion_metrics_for_all_robots_are_those_with_every_robot_active():
+    """update(..., active=None), the loop's path while no world has finished, is update with all True."""
+    from navbench.metrics.motion import MotionMetrics
+
+    rng = np.random.default_rng(5)
+    n = 6
+    goals = np.c_[rng.random(n), rng.random(n)]
+    goals[2] = np.nan
+    poses = np.c_[rng.random(n), rng.random(n), np.zeros(n)]
+    goals[0] = poses[0, :2] + (0.5, 0.0)  # robot 0 drives there (0.5 cm a step), the others wander
+    every, none = MotionMetrics(poses, goals, 0.05, 0.032), MotionMetrics(poses, goals, 0.05, 0.032)
+    for k in range(1, 300):
+        new = poses + np.c_[rng.normal(0, 0.01, (n, 2)), rng.normal(0, 0.1, n)]
+        new[0] = poses[0] + (0.005, 0.0, 0.0)
+        contact = rng.random(n) < 0.3
+        every.update(poses, new, contact, k * 0.032, np.ones(n, dtype=bool))
+        none.update(poses, new, contact, k * 0.032)
+        poses = new
+    for name in ("path_length", "turning", "contact_time", "time_to_goal", "in_contact"):
+        np.testing.assert_array_equal(getattr(every, name), getattr(none, name), err_msg=name)
+    assert every.onsets == none.onsets and sum(map(len, every.onsets)) > 0
+    assert np.isfinite(every.time_to_goal).sum() >= 1 and np.isnan(every.time_to_goal[2])

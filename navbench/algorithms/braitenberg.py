@@ -52,6 +52,9 @@ def weighted_sum(values, weights):
     return np.add.accumulate(values * weights, axis=1)[:, -1]
 
 
+_TURN_SIGNS = np.array([1.0, -1.0])
+
+
 def gaussian_coefficients(n_beams, gain=6.0):
     """(n_beams // 4,) weights c_k = gain * N(k; n/4, n/12), as the Webots sample computes them."""
     mu, sigma = n_beams // 4, n_beams // 12
@@ -86,10 +89,11 @@ class BraitenbergLidar(Controller):
         super().reset(obs, rng)
         n = self.params.beams
         self.coefficients = gaussian_coefficients(n, self.params.gain)
-        self.window = np.arange(n // 4, n // 2)
-        self.mirror = n - 1 - self.window
+        self.window = slice(n // 4, n // 2)  # the left quarter ahead; as slices, rows are cut as views
+        self.mirror = slice(n - 1 - n // 4, n - 1 - n // 2, -1)  # its mirror image, beam n-1-i for beam i
         angles = np.pi - (np.arange(n) + 0.5) * 2 * np.pi / n
-        self.front = np.flatnonzero(np.abs(angles) <= self.params.escape_cone)
+        front = np.flatnonzero(np.abs(angles) <= self.params.escape_cone)  # consecutive: angles decrease
+        self.front = slice(int(front[0]), int(front[-1]) + 1) if len(front) else front
         self.escaping = np.zeros(len(obs["pose"]))  # 0: no, +1 spin left, -1 spin right
 
     def act(self, obs):
@@ -97,7 +101,7 @@ class BraitenbergLidar(Controller):
         proximity = 1.0 - obs["lidar"] / p.max_range
         diff = proximity[:, self.window] - proximity[:, self.mirror]  # (B, N/4): left minus right
         turn = weighted_sum(diff, self.coefficients)
-        wheels = np.stack([p.base_speed + turn, p.base_speed - turn], axis=1)
+        wheels = p.base_speed + turn[:, None] * _TURN_SIGNS  # (B, 2): base + turn, base - turn (exactly)
         head_on = obs["lidar"][:, self.front].min(axis=1) < p.escape_distance
         if not (head_on.any() or self.escaping.any()):  # nobody escapes or starts to: the rule changes nothing
             return wheels, no_failure(obs)
