@@ -469,7 +469,35 @@ def test_an_empty_cell_is_one_the_query_finds_empty(origins, far):
     off the grid too (both clip to its edge cells)."""
     points = np.vstack([origins, origins + far])
     worlds = np.r_[np.arange(len(WORLDS)), np.arange(len(WORLDS))]
-    (owner, _), (c_owner, _) = GEOMETRY.grid.query(points, worlds)
+    (owner, seg), (c_owner, circ) = GEOMETRY.grid.query(points, worlds)
     listed = set(owner.tolist()) | set(c_owner.tolist())
     for k, ((x, y), w) in enumerate(zip(points.tolist(), worlds.tolist())):
         assert GEOMETRY.grid.is_empty(w, x, y) == (k not in listed)
+        segs, circs = GEOMETRY.grid.cell_items(w, x, y)
+        assert segs.tolist() == seg[owner == k].tolist() and circs.tolist() == circ[c_owner == k].tolist()
+
+
+@settings(max_examples=60, deadline=None)
+@given(origins=all_world_origins(), turn=st.floats(-math.pi, math.pi), spread=st.floats(0.0, 0.025))
+def test_one_robots_rays_are_its_row_of_a_batch_cast(origins, turn, spread):
+    """cast_rays_batch for one robot (_cast_lone: its cell's candidates against every ray) gives the
+    ranges to the bit that the same robot gets as one row of a batch (the pair-expanding path),
+    for robots in free space and robots 0-6 cm from a wall or an obstacle's edge."""
+    n = len(WORLDS)
+    rng = np.random.default_rng(int(1e6 * (turn + 4)))
+    near = []
+    for w in WORLDS:
+        a, b = np.split(w.segments[rng.integers(len(w.segments))], 2)
+        near.append(a + rng.random() * (b - a) + rng.uniform(-0.06, 0.06, 2))
+    worlds = np.r_[np.arange(n), np.arange(n)]
+    origins = np.vstack([origins, near])[:, None, :] + rng.uniform(-spread, spread, (2 * n, 8, 2))
+    angles = turn + rng.uniform(-math.pi, math.pi, (2 * n, 8))
+    centres = origins.mean(axis=1)
+    reach = 0.07 + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
+    assert reach <= raycast.GRID_REACH  # the lone path serves it
+    batch = raycast.cast_rays_batch(GEOMETRY, centres, origins, angles, 0.07, worlds, reach)
+    for k, w in enumerate(worlds.tolist()):
+        alone = raycast.cast_rays_batch(GEOMETRY, centres[k:k + 1], origins[k:k + 1], angles[k:k + 1], 0.07,
+                                        np.array([w]), reach)
+        assert alone.tobytes() == batch[k:k + 1].tobytes()
+    assert (batch[n:] < 0.07).any()  # some rays hit

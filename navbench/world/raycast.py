@@ -193,7 +193,7 @@ class Grid:
         n_cells = int(sizes.sum())
         self.segments = self._cell_lists(*boxes["segments"], g.segment_world, n_cells)
         self.circles = self._cell_lists(*boxes["circles"], g.circle_world, n_cells)
-        self._lists = None  # the same as Python lists, for is_empty
+        self._lists = None  # the same as Python lists, for cell_items
 
     def _cell(self, xy, worlds):
         """(ix, iy) cell indices (clipped to the grid) of points ``xy`` (K, 2) in ``worlds``."""
@@ -214,8 +214,13 @@ class Grid:
         return start, prim[order]
 
     def is_empty(self, world, x, y):
-        """True if the cell holding (x, y) m in ``world`` lists no primitive: the cell
-        :meth:`query` looks up, found with the same float operations on Python numbers."""
+        """True if the cell holding (x, y) m in ``world`` lists no primitive (see :meth:`cell_items`)."""
+        segs, circs = self.cell_items(world, x, y)
+        return len(segs) == 0 and len(circs) == 0
+
+    def cell_items(self, world, x, y):
+        """(segment indices, circle indices) listed in the cell holding (x, y) m in ``world``: the
+        cell :meth:`query` looks up, found with the same float operations on Python numbers."""
         if self._lists is None:  # built on first use, for lone robots
             self._lists = (self.origin.tolist(), self.shape.tolist(), self.offset.tolist(),
                            self.segments[0].tolist(), self.circles[0].tolist())
@@ -224,7 +229,8 @@ class Grid:
         ix = min(max(math.floor((x - ox) / GRID_CELL), 0), nx - 1)
         iy = min(max(math.floor((y - oy) / GRID_CELL), 0), ny - 1)
         cell = offset[world] + iy * nx + ix
-        return seg_start[cell] == seg_start[cell + 1] and circ_start[cell] == circ_start[cell + 1]
+        return (self.segments[1][seg_start[cell]:seg_start[cell + 1]],
+                self.circles[1][circ_start[cell]:circ_start[cell + 1]])
 
     def query(self, centres, worlds):
         """((owner, segment), (owner, circle)) pairs of the cells holding ``centres`` (K, 2) in ``worlds`` (K,)."""
@@ -271,6 +277,8 @@ def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None, 
     worlds = np.arange(n_robots) if worlds is None else np.asarray(worlds)
     if reach is None:
         reach = max_range + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
+    if n_robots == 1 and reach <= GRID_REACH:
+        return _cast_lone(geometry, centres[0].tolist(), origins[0], angles[0], max_range, int(worlds[0]))
     out = np.full(n_robots * n_rays, float(max_range))
     dirs_x = np.cos(angles).ravel()
     dirs_y = np.sin(angles).ravel()
@@ -289,6 +297,23 @@ def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None, 
         t = kernel(ox[ray], oy[ray], dirs_x[ray], dirs_y[ray], *prim.T)
         np.minimum.at(out, ray, t)
     return out.reshape(n_robots, n_rays)
+
+
+def _cast_lone(geometry, centre, origins, angles, max_range, world):
+    """:func:`cast_rays_batch` for one robot at ``centre`` (x, y) m: its grid cell's candidates against
+    every ray, on (candidate, ray) grids. The same candidates and elementwise operations as the
+    batch, without expanding pairs, so the ranges are the same to the bit. Returns (1, R) m."""
+    segs, circs = geometry.grid.cell_items(world, *centre)
+    best = np.full(len(angles), float(max_range))
+    if len(segs) == 0 and len(circs) == 0:
+        return best[None, :]
+    dx, dy, ox, oy = np.cos(angles), np.sin(angles), origins[:, 0], origins[:, 1]  # (R,)
+    for prims, kernel in ((geometry.segments[segs], ray_segment_distance),
+                          (geometry.circles[circs], ray_circle_distance)):
+        if len(prims):
+            t = kernel(ox, oy, dx, dy, *prims.T[:, :, None])  # (candidates, R)
+            np.minimum(best, t.min(axis=0), out=best)
+    return best[None, :]
 
 
 def fan_angles(n_beams, fov):
