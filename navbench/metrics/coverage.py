@@ -84,23 +84,18 @@ def within_distance(px, py, ax, ay, bx, by, r):
     ``dx**2 + dy**2`` could disagree with ``np.hypot``, are decided by
     ``np.hypot``: the answer is exactly the simple twin's.
     """
-    dx, dy = point_segment_offset(px, py, ax, ay, bx, by)
-    inside = np.zeros(np.shape(dx), dtype=bool)
-    inside.flat[_within(dx, dy, r)] = True
-    return inside
+    return _inside(*point_segment_offset(px, py, ax, ay, bx, by), r)
 
 
-def _within(dx, dy, r):
-    """Flat indices of the offsets (dx, dy) no longer than ``r``: see :func:`within_distance`."""
+def _inside(dx, dy, r):
+    """(same shape) bool: the offsets (dx, dy) no longer than ``r``: see :func:`within_distance`."""
     q = dx * dx + dy * dy
     r2 = r * r
-    maybe = np.flatnonzero(q <= r2 * (1.0 + 1e-12))
-    edge = np.flatnonzero(q.flat[maybe] > r2 * (1.0 - 1e-12))
-    if len(edge) == 0:
-        return maybe
-    keep = np.ones(len(maybe), dtype=bool)
-    keep[edge] = np.hypot(dx.flat[maybe[edge]], dy.flat[maybe[edge]]) <= r
-    return maybe[keep]
+    inside = q <= r2 * (1.0 + 1e-12)
+    edge = inside & (q > r2 * (1.0 - 1e-12))
+    if edge.any():
+        inside[edge] = np.hypot(dx[edge], dy[edge]) <= r
+    return inside
 
 
 class CoverageGrid:
@@ -133,6 +128,7 @@ class CoverageGrid:
         self._narrowest = int(self.shapes.min()) if len(masks) else 0  # cells, the smallest grid side
         self._origins, self._shapes = self.origins.tolist(), self.shapes.tolist()  # for _update_one
         self._offsets = self.offsets.tolist()
+        self._views = {}  # world -> _lone_views
 
     @property
     def fraction(self):
@@ -168,7 +164,8 @@ class CoverageGrid:
     def _update_one(self, r, ax, ay, bx, by):
         """:meth:`update` for the one robot ``r`` moving from (ax, ay) to (bx, by): the same
         cells, its window set up with Python floats (the same IEEE operations, in the same
-        order, as the batched path; twin-tested) instead of a few dozen tiny NumPy calls."""
+        order, as the batched path; twin-tested) and marked through a view of its grid,
+        instead of a few dozen tiny NumPy calls."""
         res, radius = self.res, self.radius
         ox, oy = self._origins[r]
         ny, nx = self._shapes[r]
@@ -176,18 +173,33 @@ class CoverageGrid:
         i0y = math.floor((min(ay, by) - radius - oy) / res)
         width = max(math.ceil((max(ax, bx) + radius - ox) / res) - i0x,
                     math.ceil((max(ay, by) + radius - oy) / res) - i0y) + 1
-        offs = np.arange(width)
-        fits = width <= min(nx, ny)
-        if fits:  # move the window inside the grid (see _window_cells)
-            i0x, i0y = min(max(i0x, 0), nx - width), min(max(i0y, 0), ny - width)
-        ix, iy = i0x + offs, (i0y + offs)[:, None]  # (W,), (W, 1)
+        if width > min(nx, ny):  # a window wider than the grid: the batched path masks cells off it
+            return self._masked_one(r, ax, ay, bx, by, i0x, i0y, width)
+        i0x, i0y = min(max(i0x, 0), nx - width), min(max(i0y, 0), ny - width)  # inside (see _window_cells)
+        xs, ys, grid = self._lone_views(r)
+        dx, dy = point_segment_offset(xs[i0x:i0x + width], ys[i0y:i0y + width], ax, ay, bx, by)
+        window = grid[i0y:i0y + width, i0x:i0x + width]
+        hit = _inside(dx, dy, radius) & (window == UNCOVERED)
+        window[hit] = COVERED
+        self.count[r] += np.count_nonzero(hit)
+
+    def _lone_views(self, r):
+        """Cell centres of world ``r``'s columns (nx,) and rows (ny, 1), m (``origin + i res``, as
+        the batched path computes them), and its (ny, nx) view of ``state``; cached."""
+        if r not in self._views:
+            (ox, oy), (ny, nx) = self._origins[r], self._shapes[r]
+            grid = self.state[self._offsets[r]:self._offsets[r] + ny * nx].reshape(ny, nx)
+            self._views[r] = (ox + np.arange(nx) * self.res, (oy + np.arange(ny) * self.res)[:, None], grid)
+        return self._views[r]
+
+    def _masked_one(self, r, ax, ay, bx, by, i0x, i0y, width):
+        """:meth:`_update_one` for a window wider than the grid (see :meth:`_masked_cells`)."""
+        res, (ox, oy), (ny, nx) = self.res, self._origins[r], self._shapes[r]
+        ix, iy = i0x + np.arange(width), (i0y + np.arange(width))[:, None]  # (W,), (W, 1)
         dx, dy = point_segment_offset(ox + ix * res, oy + iy * res, ax, ay, bx, by)
-        swept = _within(dx, dy, radius)  # flat indices into (W, W)
-        if not fits:  # cells off the grid are masked out (see _masked_cells)
-            inside = (((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))).ravel()
-            swept = swept[inside[swept]]
-            ix, iy = np.minimum(np.maximum(ix, 0), nx - 1), np.minimum(np.maximum(iy, 0), ny - 1)
-        cells = (self._offsets[r] + iy * nx + ix).ravel()[swept]
+        swept = _inside(dx, dy, self.radius) & ((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))
+        ix, iy = np.minimum(np.maximum(ix, 0), nx - 1), np.minimum(np.maximum(iy, 0), ny - 1)
+        cells = (self._offsets[r] + iy * nx + ix)[swept]
         new = cells[self.state[cells] == UNCOVERED]
         self.state[new] = COVERED
         self.count[r] += len(new)
@@ -229,7 +241,7 @@ class CoverageGrid:
         cy = org[:, 1, None, None] + iy * self.res
         dx, dy = point_segment_offset(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
                                       b[:, 0, None, None], b[:, 1, None, None])
-        return _within(dx, dy, self.radius)
+        return np.flatnonzero(_inside(dx, dy, self.radius))
 
     def world_grid(self, b):
         """(coverable, covered) (ny, nx) masks of world ``b``."""
