@@ -424,7 +424,8 @@ class FanCaster:
         split = int(counts[: 2 * n_segs].sum())
         t = np.empty(len(owner))
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            t[:split] = _fan_segments(self._edges, s, ox, oy, owner[:split], dx[:split], dy[:split])
+            t_seg, hit = _fan_segments(*self._edges, s[:, 0], s[:, 1], ox, oy, owner[:split], dx[:split], dy[:split])
+            t[:split] = np.where(hit, t_seg, np.inf)
             t[split:] = _fan_circles(self._r2, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
         np.minimum.at(out, ray, t)
         return out.reshape(n_worlds, n_beams)
@@ -434,19 +435,21 @@ class FanCaster:
 
         For one robot the beam-interval bookkeeping costs more than the pairs it
         saves, so every (candidate, beam) pair is tested, by :func:`_fan_segments`
-        and :func:`_fan_circles` on (candidate, beam) grids. The beams outside a
-        segment's interval miss it, so the ranges are the same to the bit, as long
-        as the origin is clear of every primitive (``_lone_clear``): an origin on a
-        segment's line makes its interval degenerate, one within rounding of a
-        circle's edge may count as inside it here and outside there.
+        and :func:`_fan_circles` on (candidate, beam) grids (the candidates' terms
+        tiled along the beams when gathered: NumPy is twice as fast on equal shapes
+        as on a column against a row). The beams outside a segment's interval miss
+        it, so the ranges are the same to the bit, as long as the origin is clear of
+        every primitive (``_lone_clear``): an origin on a segment's line makes its
+        interval degenerate, one within rounding of a circle's edge may count as
+        inside it here and outside there.
         """
         theta = heading + self.angles
         dx, dy = np.cos(theta), np.sin(theta)  # (n_beams,)
-        every = np.s_[:, None]  # each candidate's terms as a column, against every beam
-        c = self._c
+        (ex, ey, ax, ay), (r2, cx, cy) = self._tiles
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            best = _fan_segments(self._edges, self._s, ox, oy, every, dx, dy).min(axis=0, initial=self.max_range)
-            t = _fan_circles(self._r2, c[:, 0] - ox, c[:, 1] - oy, every, dx, dy)
+            t, hit = _fan_segments(ex, ey, ax, ay, ox, oy, ..., dx, dy)
+            best = np.minimum.reduce(t, axis=0, where=hit, initial=self.max_range)
+            t = _fan_circles(r2, cx - ox, cy - oy, ..., dx, dy)
         return np.minimum(best, t.min(axis=0, initial=np.inf), out=best)[None, :]
 
     def _gather(self, origins):
@@ -466,6 +469,12 @@ class FanCaster:
             gap = min(point_segment_distance(x, y, s[:, 0], s[:, 1], s[:, 2], s[:, 3]).min(initial=np.inf),
                       (np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]).min(initial=np.inf))
             self._lone_clear = bool(gap > 0.5 * self.slack + LONE_CLEARANCE)
+            if self._lone_clear:  # _cast_one's (candidate, beam) grids of the candidates' terms
+                def tile(v):
+                    return np.repeat(v[:, None], self.n_beams, axis=1)
+
+                self._tiles = (tuple(map(tile, (*self._edges, s[:, 0], s[:, 1]))),
+                               tuple(map(tile, (self._r2, c[:, 0], c[:, 1]))))
 
     def _keep(self, segs, circs):
         """Make segments ``segs`` and circles ``circs`` (indices into the geometry) the candidates,
@@ -483,21 +492,22 @@ class FanCaster:
         self._interval_ray = (np.concatenate([self._w, self._wc]) * self.n_beams)[self._interval_primitive]
 
 
-def _fan_segments(edges, s, ox, oy, owner, dx, dy):
+def _fan_segments(ex, ey, ax, ay, ox, oy, owner, dx, dy):
     """:func:`ray_segment_distance` with the per-segment terms hoisted (same operations, same order).
 
-    edges: (ex, ey) = (b - a) of the segments ``s``. Call under
+    Segments from (ax, ay) along (ex, ey) = b - a; ``owner`` picks each pair's segment (indices,
+    or ``...`` where the segment arrays already hold one entry per pair). Returns (t, hit) per
+    pair: the distance and whether it counts. Call under
     ``np.errstate(divide="ignore", invalid="ignore", over="ignore")``.
     """
-    ex, ey = edges
-    wx, wy = s[:, 0] - ox, s[:, 1] - oy
+    wx, wy = ax - ox, ay - oy
     cross = wx * ey - wy * ex
     ex, ey, wx, wy, cross = ex[owner], ey[owner], wx[owner], wy[owner], cross[owner]
     denom = dx * ey - dy * ex
     t = cross / denom
     u = (wx * dy - wy * dx) / denom
     # denom == 0 needs no test: it makes u infinite or NaN, which fails 0 <= u <= 1
-    return np.where((t >= 0.0) & (u >= 0.0) & (u <= 1.0), t, np.inf)
+    return t, (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
 
 
 def _fan_circles(r2, cx, cy, owner, dx, dy):
