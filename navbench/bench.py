@@ -218,12 +218,11 @@ def kernel_times(name, batch, n_steps, repeats=3):
 
     def ir(_):
         for k in steps:
-            sensors_mod.ir_values(sim._ir_distances(idx, poses[k]), cfg.ir_noise * noise[k]["ir"])
+            sim._ir(idx, poses[k], cfg.ir_noise * noise[k]["ir"])
 
     def ground(_):
         for k in steps:
-            sensors_mod.ground_values(sim._reflectance(poses[k], lines, line_world, floor),
-                                      cfg.ground_noise * noise[k]["ground"])
+            sim._ground(poses[k], lines, line_world, floor, cfg.ground_noise * noise[k]["ground"])
 
     def lidar(fan):
         for k in steps:

@@ -5,7 +5,7 @@ import pytest
 
 from navbench import World, random_world
 from navbench.world import noise, sensors
-from navbench.world.epuck import BODY_RADIUS, IR_POSES
+from navbench.world.epuck import BODY_RADIUS, IR_MAX_RANGE, IR_POSES
 from navbench.world.geometry import arena_walls
 from navbench.world.scenarios import scenario
 from navbench.world.sensors import SensorConfig
@@ -268,3 +268,26 @@ def test_odometry_of_one_robot_is_its_row_of_a_batch(resolution):
         pose = new
         assert alone.readings[0].tobytes() == batch.readings[0].tobytes()
         assert alone.pose[0].tobytes() == batch.pose[0].tobytes()
+
+
+@pytest.mark.parametrize("noisy", [True, False])
+def test_readings_from_fixed_levels_are_those_of_the_sensor_models(noisy):
+    """Bare floors and a lone robot's empty IR cell reuse levels computed once: the same readings
+    as ground_values / ir_values computed afresh (their simple twins), and the cache stays intact."""
+    worlds = [random_world(s, size=(2.0, 2.0), clutter=0.0) for s in range(3)]
+    worlds[1] = World(walls=worlds[1].walls, start=worlds[1].start, floor_reflectance=0.4)
+    sim = Simulation(worlds, sensors=SensorConfig(noise=noisy))
+    rng = np.random.default_rng(3)
+    floor = np.repeat(sim.floor[:, None], 3, axis=1)
+    for _ in range(3):
+        z = rng.normal(size=(3, 3)) if noisy else None
+        got = sim._ground(sim.physics.poses, sim.lines, sim.line_world, sim.floor, z)
+        assert got.tobytes() == sensors.ground_values(floor, z).tobytes()
+        got[...] = -1.0  # a caller writing into its readings
+    lone = Simulation(worlds[:1], sensors=SensorConfig(noise=noisy))
+    assert lone.geometry.grid.is_empty(0, *lone.physics.poses[0, :2].tolist())
+    for _ in range(3):
+        z = rng.normal(size=(1, 8)) if noisy else None
+        got = lone._ir(np.array([0]), lone.physics.poses, z)
+        assert got.tobytes() == sensors.ir_values(np.full((1, 8), IR_MAX_RANGE), z).tobytes()
+        got[...] = -1.0

@@ -86,11 +86,21 @@ def ir_values(distances, noise=None):
     ``noise``: standard normals of the same shape, scaled by the table's relative
     std-dev, or None for noiseless values. Values are clipped to [0, 4095].
     """
+    return ir_noisy(*ir_levels(distances, noise is not None), noise)
+
+
+def ir_levels(distances, noisy=True):
+    """(noise-free raw IR values, their relative noise std-devs or None) at distances (m): the
+    parts of :func:`ir_values` that do not depend on the noise."""
     value = np.interp(distances, epuck.IR_TABLE_DISTANCE, epuck.IR_TABLE_VALUE)
-    if noise is not None:
-        sigma = np.interp(distances, epuck.IR_TABLE_DISTANCE, epuck.IR_TABLE_NOISE)
-        value = np.minimum(np.maximum(value * (1.0 + sigma * noise), 0.0), epuck.IR_TABLE_VALUE[0])
-    return value
+    return value, (np.interp(distances, epuck.IR_TABLE_DISTANCE, epuck.IR_TABLE_NOISE) if noisy else None)
+
+
+def ir_noisy(value, sigma, noise):
+    """IR values from their :func:`ir_levels` and standard normals ``noise`` (None: ``value``)."""
+    if noise is None:
+        return value
+    return np.minimum(np.maximum(value * (1.0 + sigma * noise), 0.0), epuck.IR_TABLE_VALUE[0])
 
 
 def floor_reflectance(lines, line_world, floor, points, spot):
@@ -122,12 +132,22 @@ def ground_values(reflectance, noise=None):
     The sensor's 3.3 mm height is divided by the reflection factor f, then
     looked up in the table (0 m -> 1000, 0.016 m -> 300): white ~843, black 300.
     """
+    return ground_noisy(*ground_levels(reflectance, noise is not None), noise)
+
+
+def ground_levels(reflectance, noisy=True):
+    """(noise-free raw ground values, their relative noise std-devs or None) over floor red levels:
+    the parts of :func:`ground_values` that do not depend on the noise."""
     distance = epuck.GROUND_HEIGHT / epuck.infrared_factor(reflectance)
     value = np.interp(distance, epuck.GROUND_TABLE_DISTANCE, epuck.GROUND_TABLE_VALUE)
-    if noise is not None:
-        sigma = np.interp(distance, epuck.GROUND_TABLE_DISTANCE, epuck.GROUND_TABLE_NOISE)
-        value = np.maximum(value * (1.0 + sigma * noise), 0.0)
-    return value
+    return value, (np.interp(distance, epuck.GROUND_TABLE_DISTANCE, epuck.GROUND_TABLE_NOISE) if noisy else None)
+
+
+def ground_noisy(value, sigma, noise):
+    """Ground values from their :func:`ground_levels` and standard normals ``noise`` (None: ``value``)."""
+    if noise is None:
+        return value
+    return np.maximum(value * (1.0 + sigma * noise), 0.0)
 
 
 def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):

@@ -82,6 +82,7 @@ class Simulation:
         self.step_count = 0
         self._every = np.arange(self.n_worlds)  # idx when every world is active
         self._subsets = {}
+        self._fixed = {}  # _levels' cache: (sensor, bare floors or None, noisy) -> (value, sigma)
         widths = {"ir": 8, "ground": 3, "lidar": sensors.lidar_beams}
         self._last = {k: np.zeros((self.n_worlds, n)) for k, n in widths.items() if getattr(sensors, k)}
         sizes = {k: widths[k] for k in self._last if k != "lidar"}  # lidar noise: only beams that hit
@@ -148,34 +149,59 @@ class Simulation:
         obs.update(pose=self.physics.poses, odometry=self.odometry.pose, encoders=self.odometry.readings,
                    contact=self.physics.contact, time=self.time)  # copied on return
         if cfg.ir:
-            dist = self._ir_distances(idx, poses)
-            self._put("ir", idx, sensors_mod.ir_values(dist, cfg.ir_noise * noise["ir"] if noise else None))
+            self._put("ir", idx, self._ir(idx, poses, cfg.ir_noise * noise["ir"] if noise else None))
         if cfg.ground:
-            refl = self._reflectance(poses, lines, line_world, floor)
-            self._put("ground", idx, sensors_mod.ground_values(refl, cfg.ground_noise * noise["ground"] if noise
-                                                               else None))
+            self._put("ground", idx, self._ground(poses, lines, line_world, floor,
+                                                  cfg.ground_noise * noise["ground"] if noise else None))
         if cfg.lidar:
             ranges = fan.cast(poses[:, :2], poses[:, 2])
             self._put("lidar", idx, sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"),
                                                              cfg.lidar_noise))
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
 
-    def _reflectance(self, poses, lines, line_world, floor):
-        """(K, 3) floor red levels under the ground sensors of robots at ``poses`` (K, 3) (the bare
-        floor's where the worlds have no floor lines: no sensor positions needed)."""
+    def _ground(self, poses, lines, line_world, floor, noise):
+        """(K, 3) ground readings of robots at ``poses`` (K, 3) with standard normals ``noise`` (scaled;
+        None: noiseless). Worlds without floor lines read their bare floor: its levels are computed
+        once (see :meth:`_levels`)."""
         if len(lines) == 0:
-            return np.repeat(np.asarray(floor, dtype=float)[:, None], len(epuck.GROUND_POSITIONS), axis=1)
-        points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
-        return sensors_mod.floor_reflectance(lines, line_world, floor, points, self.config.ground_spot)
+            value, sigma = self._levels("ground", floor, noise is not None)
+        else:
+            points = sensors_mod.body_to_world(poses, epuck.GROUND_POSITIONS)
+            refl = sensors_mod.floor_reflectance(lines, line_world, floor, points, self.config.ground_spot)
+            value, sigma = sensors_mod.ground_levels(refl, noise is not None)
+        return sensors_mod.ground_noisy(value, sigma, noise)
 
-    def _ir_distances(self, idx, poses):
-        """(K, 8) m: what the IR rays of robots ``idx`` at ``poses`` (K, 3) see. A lone robot whose
-        grid cell lists no primitive sees nothing, without casting (what the cast would return)."""
+    def _ir(self, idx, poses, noise):
+        """(K, 8) IR readings of robots ``idx`` at ``poses`` (K, 3) with standard normals ``noise`` (scaled;
+        None: noiseless). A lone robot whose grid cell lists no primitive sees nothing, without
+        casting (what the cast would return): the levels of nothing in range are computed once."""
         if len(idx) == 1 and self.geometry.grid.is_empty(int(idx[0]), *poses[0, :2].tolist()):
-            return np.full((1, 8), epuck.IR_MAX_RANGE)
-        origins, angles = sensors_mod.ir_rays(poses)
-        return raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
-                                       sensors_mod.IR_REACH)
+            value, sigma = self._levels("ir", None, noise is not None)
+        else:
+            origins, angles = sensors_mod.ir_rays(poses)
+            dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
+                                           sensors_mod.IR_REACH)
+            value, sigma = sensors_mod.ir_levels(dist, noise is not None)
+        return sensors_mod.ir_noisy(value, sigma, noise)
+
+    def _levels(self, sensor, floor, noisy):
+        """Read-only (value, sigma) of a reading that never changes: the ground sensors over bare
+        floors ``floor`` (K,), or one robot's IR with nothing in range."""
+        key = (sensor, None if floor is None else floor.tobytes(), noisy)
+        if key not in self._fixed:
+            if sensor == "ir":
+                levels = sensors_mod.ir_levels(np.full((1, 8), epuck.IR_MAX_RANGE), noisy)
+            else:
+                levels = sensors_mod.ground_levels(np.repeat(floor[:, None], len(epuck.GROUND_POSITIONS), axis=1),
+                                                   noisy)
+            for a in levels:
+                if a is not None:
+                    a.flags.writeable = False
+            if len(self._fixed) > 8:  # the active set changed several times: forget the old ones
+                self._fixed.clear()
+            self._fixed[key] = levels
+        value, sigma = self._fixed[key]
+        return (value, sigma) if noisy else (value.copy(), None)  # noiseless readings are the levels: a copy
 
     def _put(self, key, idx, values):
         """Store the readings ``values`` (K, n) of robots ``idx``; the others keep their last readings."""
