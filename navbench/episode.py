@@ -191,7 +191,7 @@ def _run_batch(items, config, dt, physics):
             continue
         ended = k >= steps
         if any_goal_task:
-            ended |= is_goal_task & (motion.at_goal(obs["pose"]) | failed)
+            ended |= is_goal_task & (motion.arrived | failed)
         done = active & ended
         if done.any():
             end_step[done] = k

@@ -253,3 +253,40 @@ def test_motion_metrics_for_all_robots_are_those_with_every_robot_active():
         np.testing.assert_array_equal(getattr(every, name), getattr(none, name), err_msg=name)
     assert every.onsets == none.onsets and sum(map(len, every.onsets)) > 0
     assert np.isfinite(every.time_to_goal).sum() >= 1 and np.isnan(every.time_to_goal[2])
+
+
+def test_goal_tests_skipped_on_the_margin_give_the_test_of_every_step():
+    """``arrived`` and the first reach times equal testing at_goal at every step (the simple twin),
+    for robots that approach, graze the tolerance, leave and come back, stand on it, or diverge,
+    each alone (one robot's test does not force the others') and all in one batch."""
+    from navbench.metrics.motion import MotionMetrics
+
+    rng = np.random.default_rng(8)
+    n, tol = 8, 0.05
+    goals = np.c_[rng.random(n), rng.random(n)]
+    goals[7] = np.nan
+    angle = rng.uniform(-np.pi, np.pi, n)
+    radial = np.c_[np.cos(angle), np.sin(angle)]
+    start = np.array([1.0, 0.3, 0.065, tol - 1e-13, 0.06, 0.5, 0.4, 0.2])  # robot 3: just inside, standing
+    for rows in [np.arange(n)] + [np.array([b]) for b in range(n)]:
+        dist = start[rows]
+        poses = np.c_[goals[rows] + dist[:, None] * radial[rows], np.zeros(len(rows))]
+        poses[rows == 7, :2] = 0.5
+        metrics = MotionMetrics(poses, goals[rows], tol, 0.032)
+        first = np.where(metrics.at_goal(poses), 0.0, np.nan)
+        for k in range(1, 400):
+            speed = np.array([0.004, -0.0005, 0.001 * np.cos(k / 20), 0.0, 0.0, 0.004, 0.001, 0.002])[rows]
+            dist = np.maximum(dist - speed, 0.0)
+            new = np.c_[goals[rows] + dist[:, None] * radial[rows], poses[:, 2:]]
+            new[rows == 7, :2] = 0.5 + 0.001 * k
+            if k >= 200:
+                new[rows == 6] = np.nan  # a diverged robot
+            active = rows != 5 if k > 300 else None
+            metrics.update(poses, new, np.zeros(len(rows), dtype=bool), k * 0.032, active)
+            exact = metrics.at_goal(new)
+            np.testing.assert_array_equal(metrics.arrived, exact)
+            first[np.isnan(first) & exact & (True if active is None else active)] = k * 0.032
+            poses = new
+        np.testing.assert_array_equal(metrics.time_to_goal, first)
+        reach = np.isin(rows, [0, 2, 3, 5])
+        assert np.isfinite(first[reach]).all() and np.isnan(first[~reach]).all()

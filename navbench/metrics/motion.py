@@ -5,10 +5,20 @@ from __future__ import annotations
 import numpy as np
 
 
+#: m, how far beyond its goal tolerance a robot must be known to be for its goal test to be skipped
+#: (far more than the rounding of the distances and of the path lengths summed since the last test)
+GOAL_SLACK = 1e-9
+
+
 class MotionMetrics:
     """Path length (m), contact onsets and contact time (s), first goal reach (s) for B robots.
 
-    goals: (B, 2) m, NaN rows for worlds without a goal; tolerance: m.
+    goals: (B, 2) m, NaN rows for worlds without a goal; tolerance: m. ``arrived`` (B,) bool:
+    the robot is within the tolerance of its goal at the last update (as :meth:`at_goal`).
+
+    The goal test is skipped while every robot is farther from its goal than it can have
+    travelled since its last test: its distance then, less the path since, still exceeds the
+    tolerance (by :data:`GOAL_SLACK`), so the test would say no.
     """
 
     def __init__(self, poses, goals, tolerance, dt):
@@ -22,23 +32,26 @@ class MotionMetrics:
         self.in_contact = np.zeros(n, dtype=bool)
         self.time_to_goal = np.full(n, np.nan)
         self.turning = np.zeros(n)
-        self._waiting = np.isfinite(self.goals).all(axis=1)  # (B,) has a goal it has not reached yet
-        self._check_goal(poses, 0.0)
+        self._has_goal = np.isfinite(self.goals).all(axis=1)
+        self._nobody = np.zeros(n, dtype=bool)
+        self._nobody.flags.writeable = False
+        self._test_goal(poses, 0.0)
 
     def at_goal(self, poses):
         """(B,) bool: the body centre is within the tolerance of the goal."""
         d = np.hypot(poses[:, 0] - self.goals[:, 0], poses[:, 1] - self.goals[:, 1])
         return d <= self.tolerance  # NaN goals compare False
 
-    def _check_goal(self, poses, t, active=None):
-        """Record time ``t`` (s) as the first goal reach of the ``active`` robots (None: all) at their goal."""
-        if not self._waiting.any():  # no goals, or all of them reached already
-            return
-        reached = self.at_goal(poses) & self._waiting
+    def _test_goal(self, poses, t, active=None):
+        """Test every robot at ``poses``: set ``arrived`` and the margins, and record time ``t`` (s)
+        as the first goal reach of the ``active`` robots (None: all) that arrived."""
+        d = np.hypot(poses[:, 0] - self.goals[:, 0], poses[:, 1] - self.goals[:, 1])
+        self.arrived = d <= self.tolerance  # NaN goals compare False
+        self._margin = np.where(self._has_goal, d - self.tolerance, np.inf)  # m to travel before arriving
+        reached = self.arrived & np.isnan(self.time_to_goal)
         if active is not None:
             reached &= active
         self.time_to_goal[reached] = t
-        self._waiting &= ~reached
 
     def update(self, old, new, contact, t, active=None):
         """Account one control step ending at time ``t`` (s) for ``active`` (B,) bool robots
@@ -59,4 +72,8 @@ class MotionMetrics:
             for b in np.flatnonzero(touching & ~self.in_contact):
                 self.onsets[b].append(t)
         self.in_contact = contact.copy() if active is None else np.where(active, contact, self.in_contact)
-        self._check_goal(new, t, active)
+        self._margin -= step  # finished robots do not move; a NaN step makes the margin NaN: tested
+        if (self._margin > GOAL_SLACK).all():
+            self.arrived = self._nobody
+        else:
+            self._test_goal(new, t, active)
