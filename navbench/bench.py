@@ -202,7 +202,9 @@ def kernel_times(name, batch, n_steps, repeats=3):
     steps = range(1, n_steps + 1)  # the loop observes after each step
     noise = {k: sim._normals.draw(k, idx) for k in steps} if sim._normals is not None else {}
     lidar_keys = sim.streams.keys("lidar") if cfg.lidar else None
-    lidar_normals = {k: normal(lidar_keys, k, cfg.lidar_beams).ravel() for k in steps} if cfg.lidar else {}
+    lidar_normals = {k: normal(lidar_keys, k, cfg.lidar_beams) for k in steps} if cfg.lidar else {}
+    if cfg.lidar and sim._beam_normals.ahead == 1:  # as the loop gets them: the hits' normals, by flat index
+        lidar_normals = {k: z.ravel().__getitem__ for k, z in lidar_normals.items()}
     hits = {k: np.flatnonzero(obs[k]["lidar"] < cfg.lidar_range) for k in steps} if cfg.lidar else {}
 
     def physics(state):
@@ -227,7 +229,7 @@ def kernel_times(name, batch, n_steps, repeats=3):
     def lidar(fan):
         for k in steps:
             ranges = fan.cast(poses[k][:, :2], poses[k][:, 2])
-            sensors_mod.lidar_ranges(ranges, cfg.lidar_range, lidar_normals[k].__getitem__, cfg.lidar_noise)
+            sensors_mod.lidar_ranges(ranges, cfg.lidar_range, lidar_normals[k], cfg.lidar_noise)
 
     def coverage(grid):
         for k in range(n_steps):
@@ -239,7 +241,9 @@ def kernel_times(name, batch, n_steps, repeats=3):
             if normals is not None:
                 normals.draw(k, idx)
             if cfg.lidar:
-                beam_normals.at(k, idx, hits[k])
+                z = beam_normals.for_step(k, idx)
+                if callable(z):  # large batches draw only the beams that hit
+                    z(hits[k])
 
     def nothing():
         return None

@@ -193,7 +193,7 @@ def test_noise_of_some_entries_is_their_share_of_the_whole_block():
 
 
 def test_lidar_noise_touches_only_beams_that_hit():
-    ranges = np.array([[0.3, 1.5, 1.2, 1.5], [1.5, 0.0, 1.49, 1.5]])
+    ranges = np.array([[0.3, 1.5, 1.2, 1.5, np.nan], [1.5, 0.0, 1.49, 1.5, np.nextafter(1.5, 0.0)]])
     z = np.random.default_rng(0).normal(size=ranges.shape)
     got = sensors.lidar_ranges(ranges, 1.5, z, 0.01)
     hit = ranges < 1.5
@@ -246,7 +246,10 @@ def test_noise_drawn_ahead_is_the_noise_of_each_step(batch, monkeypatch):
         for name, n in sizes.items():
             assert np.array_equal(got[name], noise.normal(keys[name][idx], step, n))
         flat = np.flatnonzero(rng.random(len(idx) * 180) < 0.5)
-        assert np.array_equal(beams.at(step, idx, flat), noise.normal(keys["lidar"][idx], step, 180).ravel()[flat])
+        whole = noise.normal(keys["lidar"][idx], step, 180)
+        assert np.array_equal(beams.at(step, idx, flat), whole.ravel()[flat])
+        z = beams.for_step(step, idx)  # what the lidar model gets: every beam's, or the hits' on demand
+        assert np.array_equal(z(flat), whole.ravel()[flat]) if callable(z) else np.array_equal(z, whole)
 
 
 @pytest.mark.parametrize("resolution", [0.0, 2 * np.pi / 1000])

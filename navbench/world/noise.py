@@ -189,7 +189,8 @@ class BeamNormals:
     """The lidar's standard normals, ``normal(keys, step, n).ravel()[flat]`` for the beams ``flat`` that hit.
 
     ``at(step, idx, flat)``: normals (H,) of robots ``idx`` (sorted, unique) at
-    ``step``, ``flat`` indexing their (K, n) block. A small batch draws every
+    ``step``, ``flat`` indexing their (K, n) block; ``for_step(step, idx)`` is what
+    the lidar model takes (see :func:`navbench.world.sensors.lidar_ranges`). A small batch draws every
     beam of several steps ahead in one pass; a large one only the beams that hit.
     Both give the same numbers to the bit.
     """
@@ -203,10 +204,16 @@ class BeamNormals:
         step = int(step)
         if self.ahead == 1:
             return normal_at(self.keys[idx], step, self.n, flat)
-        rows = self._cache.rows(step)
-        if len(idx) != len(self.keys):
-            rows = rows.reshape(len(self.keys), self.n)[idx].ravel()
-        return rows[flat]
+        return self.for_step(step, idx).ravel()[flat]
+
+    def for_step(self, step, idx):
+        """The normals of robots ``idx`` at ``step``: (K, n) for every beam where they are drawn
+        ahead (read-only), else a function of the flat indices (H,) of the beams that hit (see :meth:`at`)."""
+        step = int(step)
+        if self.ahead == 1:
+            return lambda flat: normal_at(self.keys[idx], step, self.n, flat)
+        rows = self._cache.rows(step).reshape(len(self.keys), self.n)
+        return rows if len(idx) == len(self.keys) else rows[idx]
 
     def _ahead_block(self, first):
         """(ahead, B * n) normals of every beam of the steps from ``first``."""

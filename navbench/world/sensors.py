@@ -159,8 +159,14 @@ def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):
     """
     if noise is None or sigma == 0.0:
         return ranges
+    if not callable(noise):  # every beam's normals: noise on all, then the beams that missed reset
+        noisy = np.multiply(noise, sigma * max_range)
+        np.add(ranges, noisy, out=noisy)
+        np.maximum(noisy, 0.0, out=noisy)
+        np.minimum(noisy, max_range, out=noisy)
+        return np.where(ranges < max_range, noisy, float(max_range))
     flat = np.flatnonzero(ranges < max_range)
-    z = noise(flat) if callable(noise) else noise.ravel()[flat]
+    z = noise(flat)
     noisy = np.multiply(z, sigma * max_range)
     np.add(ranges.ravel()[flat], noisy, out=noisy)
     np.maximum(noisy, 0.0, out=noisy)

@@ -101,16 +101,15 @@ class Simulation:
     def _noise(self, idx):
         """Standard normals of this step for robots ``idx``; {} with noise off.
 
-        {"ir": (K, 8), "ground": (K, 3)} as computed, and "lidar": a function of
-        the flat indices (H,) of the beams that hit, returning their normals (H,)
-        (the other beams return the range unchanged, so their numbers are not drawn).
+        {"ir": (K, 8), "ground": (K, 3)} as computed, and "lidar": (K, n) where small batches draw
+        every beam ahead, else a function of the flat indices (H,) of the beams that hit, returning
+        their normals (H,) (the other beams return the range unchanged, so their numbers are not drawn).
         """
         if not self.config.noise:
             return {}
         noise = self._normals.draw(self.step_count, idx) if self._normals is not None else {}
         if self.config.lidar:
-            beams, step = self._beam_normals, self.step_count
-            noise["lidar"] = lambda flat: beams.at(step, idx, flat)
+            noise["lidar"] = self._beam_normals.for_step(self.step_count, idx)
         return noise
 
     def _subset(self, idx):
