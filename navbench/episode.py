@@ -175,7 +175,7 @@ def _run_batch(items, config, dt, physics):
             else:
                 wheels[members] = w
             f = np.asarray(f, dtype=bool)
-            if f.any():  # rarely: most controllers never fail
+            if np.count_nonzero(f):  # rarely: most controllers never fail (count_nonzero: the cheapest any)
                 failed[members] |= f & active[members]
         old = obs["pose"]
         moving = None if n_active == n else active  # None: every world, the engine's fast path
@@ -193,7 +193,7 @@ def _run_batch(items, config, dt, physics):
         if any_goal_task:
             ended |= is_goal_task & (motion.arrived | failed)
         done = active & ended
-        if done.any():
+        if np.count_nonzero(done):
             end_step[done] = k
             recorder.finish(done, k, obs["pose"], frac)
             active &= ~done
@@ -294,7 +294,7 @@ class _CoverageTimes:
 
     def update(self, frac, t, active):
         """Record time ``t`` (s) for the levels that coverage ``frac`` (B,) reaches in ``active`` robots."""
-        if not (frac >= self._next).any():  # the common case: nobody reaches a new level
+        if not np.count_nonzero(frac >= self._next):  # the common case: nobody reaches a new level
             return
         newly = active[:, None] & np.isnan(self.times) & (frac[:, None] >= self.levels)
         self.times[newly] = t
@@ -329,11 +329,11 @@ class _Recorder:
         else:
             bins = np.floor(k * self.dt * self.hz + 1e-9).astype(np.int64)
         due = active & (bins > self.last_bin)
-        self._store(k, np.flatnonzero(due), poses, frac)
+        self._store(k, due.nonzero()[0], poses, frac)
         self.last_bin = np.where(due, bins, self.last_bin)
 
     def finish(self, done, k, poses, frac):
-        if done.any():
+        if np.count_nonzero(done):
             self._store(k, np.flatnonzero(done & (self.last_k != k)), poses, frac)
 
     def _store(self, k, idx, poses, frac):

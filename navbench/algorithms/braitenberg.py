@@ -103,7 +103,7 @@ class BraitenbergLidar(Controller):
         turn = weighted_sum(diff, self.coefficients)
         wheels = p.base_speed + turn[:, None] * _TURN_SIGNS  # (B, 2): base + turn, base - turn (exactly)
         head_on = obs["lidar"][:, self.front].min(axis=1) < p.escape_distance
-        if not (head_on.any() or self.escaping.any()):  # nobody escapes or starts to: the rule changes nothing
+        if not (np.count_nonzero(head_on) or np.count_nonzero(self.escaping)):  # nobody escapes or starts to: the rule changes nothing
             return wheels, no_failure(obs)
         left_free = proximity[:, self.window].sum(axis=1) < proximity[:, self.mirror].sum(axis=1)
         start = head_on & (self.escaping == 0)

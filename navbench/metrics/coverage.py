@@ -93,7 +93,7 @@ def _inside(dx, dy, r):
     r2 = r * r
     inside = q <= r2 * (1.0 + 1e-12)
     edge = inside & (q > r2 * (1.0 - 1e-12))
-    if edge.any():
+    if np.count_nonzero(edge):
         inside[edge] = np.hypot(dx[edge], dy[edge]) <= r
     return inside
 
@@ -241,7 +241,7 @@ class CoverageGrid:
         cy = org[:, 1, None, None] + iy * self.res
         dx, dy = point_segment_offset(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
                                       b[:, 0, None, None], b[:, 1, None, None])
-        return np.flatnonzero(_inside(dx, dy, self.radius))
+        return _inside(dx, dy, self.radius).ravel().nonzero()[0]
 
     def world_grid(self, b):
         """(coverable, covered) (ny, nx) masks of world ``b``."""

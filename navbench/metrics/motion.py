@@ -67,13 +67,13 @@ class MotionMetrics:
             np.add(self.path_length, step, out=self.path_length, where=active)
             np.add(self.turning, turn, out=self.turning, where=active)
             touching = contact & active
-        if touching.any():
+        if np.count_nonzero(touching):  # count_nonzero: NumPy's cheapest any()
             np.add(self.contact_time, self.dt, out=self.contact_time, where=touching)
             for b in np.flatnonzero(touching & ~self.in_contact):
                 self.onsets[b].append(t)
         self.in_contact = contact.copy() if active is None else np.where(active, contact, self.in_contact)
         self._margin -= step  # finished robots do not move; a NaN step makes the margin NaN: tested
-        if (self._margin > GOAL_SLACK).all():
+        if np.count_nonzero(self._margin > GOAL_SLACK) == len(self._margin):  # all (NaN margins are not)
             self.arrived = self._nobody
         else:
             self._test_goal(new, t, active)

@@ -240,7 +240,7 @@ class Grid:
         for start, items in (self.segments, self.circles):
             first = start[cell]
             count = start[cell + 1] - first
-            if not count.any():  # the common case away from solids
+            if not np.count_nonzero(count):  # the common case away from solids
                 out.append((_NONE, _NONE))
                 continue
             owner, pos = _expand(first, count)
@@ -455,7 +455,7 @@ class FanCaster:
     def _gather(self, origins):
         """Renew the candidate lists of the robots that moved more than ``slack / 2`` since theirs were made."""
         moved = ~(np.hypot(*(origins - self._centres).T) <= 0.5 * self.slack)  # (B,); True for a first call
-        if not moved.any():
+        if not np.count_nonzero(moved):
             return
         g = self.geometry
         self._centres[moved] = origins[moved]

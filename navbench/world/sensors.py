@@ -165,7 +165,7 @@ def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):
         np.maximum(noisy, 0.0, out=noisy)
         np.minimum(noisy, max_range, out=noisy)
         return np.where(ranges < max_range, noisy, float(max_range))
-    flat = np.flatnonzero(ranges < max_range)
+    flat = (ranges < max_range).ravel().nonzero()[0]
     z = noise(flat)
     noisy = np.multiply(z, sigma * max_range)
     np.add(ranges.ravel()[flat], noisy, out=noisy)

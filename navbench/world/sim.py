@@ -218,7 +218,7 @@ class Simulation:
         wheels = np.asarray(wheels, dtype=float)
         if wheels.shape != (self.n_worlds, 2):
             raise ValueError(f"wheels must have shape ({self.n_worlds}, 2), got {wheels.shape}")
-        if not np.isfinite(wheels).all():
+        if np.count_nonzero(np.isfinite(wheels)) != wheels.size:
             raise ValueError("wheel speeds must be finite")
         old = self.physics.poses.copy()
         self.physics.step(wheels, active)
