@@ -290,3 +290,31 @@ def test_goal_tests_skipped_on_the_margin_give_the_test_of_every_step():
         np.testing.assert_array_equal(metrics.time_to_goal, first)
         reach = np.isin(rows, [0, 2, 3, 5])
         assert np.isfinite(first[reach]).all() and np.isnan(first[~reach]).all()
+
+
+def test_motion_metrics_of_one_robot_are_its_row_of_a_batch():
+    """A lone robot's update runs on Python numbers: path, turning, contacts, onsets and goal
+    times equal its row of a batch to the bit."""
+    from navbench.metrics.motion import MotionMetrics
+
+    rng = np.random.default_rng(6)
+    n = 3
+    goals = np.c_[rng.random(n), rng.random(n)]
+    start = np.c_[goals + 0.3, rng.uniform(-3, 3, n)]
+    moves = [np.c_[rng.normal(-0.002, 0.01, (n, 2)), rng.normal(0, 0.3, n)] for _ in range(400)]
+    contacts = [rng.random(n) < 0.2 for _ in range(400)]
+    batch = MotionMetrics(start, goals, 0.05, 0.032)
+    alone = [MotionMetrics(start[b:b + 1], goals[b:b + 1], 0.05, 0.032) for b in range(n)]
+    poses = start
+    for k, (move, contact) in enumerate(zip(moves, contacts), 1):
+        new = poses + move
+        batch.update(poses, new, contact, k * 0.032)
+        for b, m in enumerate(alone):
+            m.update(poses[b:b + 1], new[b:b + 1], contact[b:b + 1], k * 0.032)
+            assert m.arrived[0] == batch.arrived[b]
+        poses = new
+    for b, m in enumerate(alone):
+        for name in ("path_length", "turning", "contact_time", "time_to_goal", "in_contact"):
+            assert getattr(m, name).tobytes() == getattr(batch, name)[b:b + 1].tobytes(), name
+        assert m.onsets[0] == batch.onsets[b] and len(m.onsets[0]) > 5
+    assert np.isfinite(batch.time_to_goal).any()

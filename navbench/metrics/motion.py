@@ -56,6 +56,8 @@ class MotionMetrics:
     def update(self, old, new, contact, t, active=None):
         """Account one control step ending at time ``t`` (s) for ``active`` (B,) bool robots
         (None: all of them)."""
+        if len(new) == 1 and (active is None or active[0]):
+            return self._update_one(old[0].tolist(), new[0].tolist(), bool(contact[0]), t)
         delta = new - old  # (B, 3)
         step = np.hypot(delta[:, 0], delta[:, 1])
         turn = np.abs(delta[:, 2])
@@ -77,3 +79,20 @@ class MotionMetrics:
             self.arrived = self._nobody
         else:
             self._test_goal(new, t, active)
+
+    def _update_one(self, old, new, touching, t):
+        """:meth:`update` for one robot, poses as Python numbers: the same float operations
+        (the distance by NumPy's hypot, as in the batch; twin-tested)."""
+        step = float(np.hypot(new[0] - old[0], new[1] - old[1]))
+        self.path_length[0] += step
+        self.turning[0] += abs(new[2] - old[2])
+        if touching:
+            self.contact_time[0] += self.dt
+            if not self.in_contact[0]:
+                self.onsets[0].append(t)
+        self.in_contact = np.array([touching])
+        self._margin[0] -= step
+        if self._margin[0] > GOAL_SLACK:  # False for a NaN margin: tested
+            self.arrived = self._nobody
+        else:
+            self._test_goal(np.array([new]), t)
