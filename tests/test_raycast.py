@@ -501,3 +501,16 @@ def test_one_robots_rays_are_its_row_of_a_batch_cast(origins, turn, spread):
                                         np.array([w]), reach)
         assert alone.tobytes() == batch[k:k + 1].tobytes()
     assert (batch[n:] < 0.07).any()  # some rays hit
+
+
+@pytest.mark.parametrize("segment", [(0.1, 0.2, 0.5, -0.3), (0.3, 0.3, 0.3, 0.3), (0.0, 0.0, 1e-200, 0.0),
+                                     (float("nan"), 0.0, 1.0, 1.0)])
+def test_point_segment_offset_of_one_segment_as_numbers_is_that_of_arrays(segment):
+    """One segment given as Python numbers (the lone coverage window) takes a path without masks:
+    the same offsets to the bit as the segment given as arrays, degenerate and NaN ones included."""
+    rng = np.random.default_rng(1)
+    px, py = rng.uniform(-1, 1, 7), rng.uniform(-1, 1, (5, 1))
+    as_numbers = raycast.point_segment_offset(px, py, *segment)
+    as_arrays = raycast.point_segment_offset(px, py, *(np.array([[v]]) for v in segment))
+    for a, b in zip(as_numbers, as_arrays):
+        assert a.shape == b.shape == (5, 7) and a.tobytes() == b.tobytes()

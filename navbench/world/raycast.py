@@ -56,7 +56,7 @@ def ray_circle_distance(ox, oy, dx, dy, cx, cy, r):
     disc = b * b - c
     with np.errstate(invalid="ignore"):
         t = -b - np.sqrt(disc)
-    t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+    t = np.where(t >= 0.0, t, np.inf)  # a ray that misses (disc < 0) has t NaN, which fails t >= 0
     return np.where(c <= 0.0, 0.0, t)
 
 
@@ -65,6 +65,12 @@ def point_segment_offset(px, py, ax, ay, bx, by):
     ex = bx - ax
     ey = by - ay
     length2 = ex * ex + ey * ey
+    if isinstance(length2, float):  # one segment as Python numbers: the same values, without masks
+        if length2 > 0.0:
+            u = np.minimum(np.maximum(((px - ax) * ex + (py - ay) * ey) / length2, 0.0), 1.0)
+        else:  # a point (or NaN): u = 0, as the masks give
+            u = np.zeros(np.broadcast_shapes(np.shape(px), np.shape(py)))
+        return px - (ax + u * ex), py - (ay + u * ey)
     positive = length2 > 0.0
     u = ((px - ax) * ex + (py - ay) * ey) / np.where(positive, length2, 1.0)
     u = np.minimum(np.maximum(np.where(positive, u, 0.0), 0.0), 1.0)
@@ -516,7 +522,6 @@ def _fan_circles(r2, cx, cy, owner, dx, dy):
     power = wx * wx + wy * wy - r2
     wx, wy, power = wx[owner], wy[owner], power[owner]
     b = dx * wx + dy * wy
-    disc = b * b - power
-    t = -b - np.sqrt(disc)
-    t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+    t = -b - np.sqrt(b * b - power)
+    t = np.where(t >= 0.0, t, np.inf)  # a ray that misses (b * b < power) has t NaN, which fails t >= 0
     return np.where(power <= 0.0, 0.0, t)
