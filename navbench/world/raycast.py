@@ -460,9 +460,15 @@ class FanCaster:
 
     def _gather(self, origins):
         """Renew the candidate lists of the robots that moved more than ``slack / 2`` since theirs were made."""
-        moved = ~(np.hypot(*(origins - self._centres).T) <= 0.5 * self.slack)  # (B,); True for a first call
-        if not np.count_nonzero(moved):
-            return
+        if len(origins) == 1:  # one robot: the same test on Python numbers
+            (x, y), (cx, cy) = origins[0].tolist(), self._centres[0].tolist()
+            if np.hypot(x - cx, y - cy) <= 0.5 * self.slack:
+                return
+            moved = np.ones(1, dtype=bool)
+        else:
+            moved = ~(np.hypot(*(origins - self._centres).T) <= 0.5 * self.slack)  # (B,); True for a first call
+            if not np.count_nonzero(moved):
+                return
         g = self.geometry
         self._centres[moved] = origins[moved]
         segs, circs = g.near(self._centres, self.max_range + self.slack, moved)
