@@ -432,7 +432,8 @@ class FanCaster:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t_seg, hit = _fan_segments(*self._edges, s[:, 0], s[:, 1], ox, oy, owner[:split], dx[:split], dy[:split])
             t[:split] = np.where(hit, t_seg, np.inf)
-            t[split:] = _fan_circles(self._r2, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
+            t_circ, hit, inside = _fan_circles(self._r2, cx, cy, owner[split:] - n_segs, dx[split:], dy[split:])
+            t[split:] = np.where(inside, 0.0, np.where(hit, t_circ, np.inf))
         np.minimum.at(out, ray, t)
         return out.reshape(n_worlds, n_beams)
 
@@ -455,8 +456,9 @@ class FanCaster:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t, hit = _fan_segments(ex, ey, ax, ay, ox, oy, ..., dx, dy)
             best = np.minimum.reduce(t, axis=0, where=hit, initial=self.max_range)
-            t = _fan_circles(r2, cx - ox, cy - oy, ..., dx, dy)
-        return np.minimum(best, t.min(axis=0, initial=np.inf), out=best)[None, :]
+            t, hit, _ = _fan_circles(r2, cx - ox, cy - oy, ..., dx, dy)  # never inside: the origin is clear
+            np.minimum(best, np.minimum.reduce(t, axis=0, where=hit, initial=np.inf), out=best)
+        return best[None, :]
 
     def _gather(self, origins):
         """Renew the candidate lists of the robots that moved more than ``slack / 2`` since theirs were made."""
@@ -523,11 +525,11 @@ def _fan_segments(ex, ey, ax, ay, ox, oy, owner, dx, dy):
 
 
 def _fan_circles(r2, cx, cy, owner, dx, dy):
-    """:func:`ray_circle_distance` with the per-circle terms hoisted (cx, cy: centre minus origin; r2: r * r)."""
+    """:func:`ray_circle_distance` with the per-circle terms hoisted (cx, cy: centre minus origin; r2: r * r):
+    (t, hit, inside) per pair, the range being 0 where the origin is inside, else t where hit, else inf."""
     wx, wy = -cx, -cy
     power = wx * wx + wy * wy - r2
     wx, wy, power = wx[owner], wy[owner], power[owner]
     b = dx * wx + dy * wy
     t = -b - np.sqrt(b * b - power)
-    t = np.where(t >= 0.0, t, np.inf)  # a ray that misses (b * b < power) has t NaN, which fails t >= 0
-    return np.where(power <= 0.0, 0.0, t)
+    return t, t >= 0.0, power <= 0.0  # a ray that misses (b * b < power) has t NaN, which fails t >= 0
