@@ -20,6 +20,8 @@ from navbench.world.epuck import BODY_RADIUS
 from navbench.world.raycast import point_segment_offset
 
 BLOCKED, UNCOVERED, COVERED = 0, 1, 2  #: cell states of :class:`CoverageGrid`
+_ONLY = np.zeros(1, dtype=np.int64)  # the robot indices of a batch of one
+_ONLY.flags.writeable = False
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 
 
@@ -140,13 +142,17 @@ class CoverageGrid:
 
     def update(self, p0, p1, active=None):
         """Mark the cells swept from p0 to p1 (m) for robots with ``active``."""
-        idx = np.arange(len(p0)) if active is None else np.flatnonzero(active)
+        if active is None and len(p0) == 1:  # one robot: no index array needed
+            idx = _ONLY
+        else:
+            idx = np.arange(len(p0)) if active is None else active.nonzero()[0]
         if len(idx) == 0:
             return
         if len(idx) == 1:
-            move = p0[idx[0]].tolist() + p1[idx[0]].tolist()
+            r = int(idx[0])
+            move = p0[r].tolist() + p1[r].tolist()
             if all(map(math.isfinite, move)):  # else the batched path below marks nothing
-                self._update_one(int(idx[0]), *move)
+                self._update_one(r, *move)
                 return
         a, b = p0[idx], p1[idx]
         org = self.origins[idx]
