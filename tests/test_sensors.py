@@ -294,3 +294,28 @@ def test_readings_from_fixed_levels_are_those_of_the_sensor_models(noisy):
         got = lone._ir(np.array([0]), lone.physics.poses, z)
         assert got.tobytes() == sensors.ir_values(np.full((1, 8), IR_MAX_RANGE), z).tobytes()
         got[...] = -1.0
+
+
+def test_one_robots_ir_is_its_row_of_a_batch_near_walls_and_obstacles():
+    """A lone robot's IR runs on Python numbers (ir_rays_one, raycast.cast_lone): readings and ray
+    origins equal its row of a batch to the bit, at poses 0-8 cm from walls and obstacles."""
+    worlds = [scenario("dense"), random_world(3, clutter=0.3), scenario("wall_room")]
+    batch = Simulation(worlds)
+    alone = [Simulation([w]) for w in worlds]
+    rng = np.random.default_rng(11)
+    hits = 0
+    for _ in range(150):
+        poses = []
+        for w in worlds:
+            a, b = np.split(w.segments[rng.integers(len(w.segments))], 2)
+            poses.append([*(a + rng.random() * (b - a) + rng.uniform(-0.08, 0.08, 2)), rng.uniform(-4, 4)])
+        poses = np.array(poses)
+        z = rng.normal(size=(3, 8))
+        rows = batch._ir(np.arange(3), poses, z)
+        for k, sim in enumerate(alone):
+            assert sim._ir(np.array([0]), poses[k:k + 1], z[k:k + 1]).tobytes() == rows[k:k + 1].tobytes()
+            origins, angles = sensors.ir_rays_one(poses[k:k + 1])
+            o, a = sensors.ir_rays(poses[k:k + 1])
+            assert np.array(origins).tobytes() == o[0].tobytes() and np.array(angles).tobytes() == a[0].tobytes()
+        hits += int((rows > 100).sum())
+    assert hits > 100  # many rays see something

@@ -283,8 +283,9 @@ def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None, 
     worlds = np.arange(n_robots) if worlds is None else np.asarray(worlds)
     if reach is None:
         reach = max_range + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
-    if n_robots == 1 and reach <= GRID_REACH:
-        return _cast_lone(geometry, centres[0].tolist(), origins[0], angles[0], max_range, int(worlds[0]))
+    if n_robots == 1 and reach <= GRID_REACH:  # one robot: its cell's few candidates, on Python numbers
+        segs, circs = geometry.grid.cell_items(int(worlds[0]), *centres[0].tolist())
+        return np.array([cast_lone(geometry, segs, circs, origins[0].tolist(), angles[0], max_range)])
     out = np.full(n_robots * n_rays, float(max_range))
     dirs_x = np.cos(angles).ravel()
     dirs_y = np.sin(angles).ravel()
@@ -305,21 +306,52 @@ def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None, 
     return out.reshape(n_robots, n_rays)
 
 
-def _cast_lone(geometry, centre, origins, angles, max_range, world):
-    """:func:`cast_rays_batch` for one robot at ``centre`` (x, y) m: its grid cell's candidates against
-    every ray, on (candidate, ray) grids. The same candidates and elementwise operations as the
-    batch, without expanding pairs, so the ranges are the same to the bit. Returns (1, R) m."""
-    segs, circs = geometry.grid.cell_items(world, *centre)
-    best = np.full(len(angles), float(max_range))
+def cast_lone(geometry, segs, circs, origins, angles, max_range):
+    """One robot's rays against the candidates ``segs`` and ``circs`` (indices into ``geometry``, e.g. its
+    grid cell's, :meth:`Grid.cell_items`), on Python numbers: R ranges (m) as a list. ``origins``: R
+    (x, y) pairs, m; ``angles``: (R,) rad.
+
+    The float operations of :func:`ray_segment_distance` and :func:`ray_circle_distance`, in their
+    order (directions from NumPy, as in the batch), each hit kept as ``np.minimum.at`` keeps it: the
+    ranges :func:`cast_rays_batch` gives the robot in a batch, to the bit (twin-tested), without the
+    dozens of NumPy calls a handful of pairs would cost.
+    """
+    max_range = float(max_range)
     if len(segs) == 0 and len(circs) == 0:
-        return best[None, :]
-    dx, dy, ox, oy = np.cos(angles), np.sin(angles), origins[:, 0], origins[:, 1]  # (R,)
-    for prims, kernel in ((geometry.segments[segs], ray_segment_distance),
-                          (geometry.circles[circs], ray_circle_distance)):
-        if len(prims):
-            t = kernel(ox, oy, dx, dy, *prims.T[:, :, None])  # (candidates, R)
-            np.minimum(best, t.min(axis=0), out=best)
-    return best[None, :]
+        return [max_range] * len(origins)
+    segs, circs = geometry.segments[segs].tolist(), geometry.circles[circs].tolist()
+    dirs = zip(np.cos(angles).tolist(), np.sin(angles).tolist())
+    return [_lone_ray(ox, oy, dx, dy, segs, circs, max_range) for (ox, oy), (dx, dy) in zip(origins, dirs)]
+
+
+def _lone_ray(ox, oy, dx, dy, segs, circs, best):
+    """First hit (m) of the ray (o, d) on segments ``segs`` and circles ``circs`` (lists of rows), or
+    ``best`` (the range): see :func:`cast_lone`."""
+    for ax, ay, bx, by in segs:
+        ex, ey, wx, wy = bx - ax, by - ay, ax - ox, ay - oy
+        denom = dx * ey - dy * ex
+        if denom != 0.0:
+            t = (wx * ey - wy * ex) / denom
+            if t >= 0.0:
+                s = (wx * dy - wy * dx) / denom
+                if s >= 0.0 and s <= 1.0 and not best < t:  # np.minimum keeps best only if smaller
+                    best = t
+    for cx, cy, r in circs:
+        wx, wy = ox - cx, oy - cy
+        c = wx * wx + wy * wy - r * r
+        if c <= 0.0:  # inside
+            t = 0.0
+        else:
+            b = dx * wx + dy * wy
+            disc = b * b - c
+            if not disc >= 0.0:  # a miss (NaN included): sqrt would give NaN
+                continue
+            t = -b - math.sqrt(disc)
+            if not t >= 0.0:
+                continue
+        if not best < t:
+            best = t
+    return best
 
 
 def fan_angles(n_beams, fov):

@@ -80,6 +80,18 @@ def ir_rays(poses):
     return origins, poses[:, 2:3] + epuck.IR_POSES[:, 2]
 
 
+_IR_POSES = epuck.IR_POSES.tolist()
+
+
+def ir_rays_one(poses):
+    """:func:`ir_rays` of one robot (``poses`` (1, 3)) as Python numbers: 8 origins (x, y) m and 8 angles
+    rad, by the float operations of :func:`body_to_world` (its cosine and sine from NumPy)."""
+    (x, y, theta), = poses.tolist()
+    c, s = np.cos(poses[:, 2]).item(), np.sin(poses[:, 2]).item()
+    origins = [(x + c * px - s * py, y + s * px + c * py) for px, py, _ in _IR_POSES]
+    return origins, [theta + a for _, _, a in _IR_POSES]
+
+
 def ir_values(distances, noise=None):
     """Raw IR values (B, 8) from distances (m) with the Webots table.
 

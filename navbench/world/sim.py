@@ -35,6 +35,7 @@ from navbench.world.sensors import SensorConfig
 
 DEFAULT_SUBSTEPS = default_substeps(epuck.CONTROL_STEP)  #: physics sub-steps per 32 ms control step (8)
 PHYSICS = ("pymunk", "kinematic")  #: the physics backends
+assert sensors_mod.IR_REACH <= raycast.GRID_REACH  # the grid cell's candidates serve every IR ray
 
 
 class Simulation:
@@ -174,8 +175,14 @@ class Simulation:
         """(K, 8) IR readings of robots ``idx`` at ``poses`` (K, 3) with standard normals ``noise`` (scaled;
         None: noiseless). A lone robot whose grid cell lists no primitive sees nothing, without
         casting (what the cast would return): the levels of nothing in range are computed once."""
-        if len(idx) == 1 and self.geometry.grid.is_empty(int(idx[0]), *poses[0, :2].tolist()):
-            value, sigma = self._levels("ir", None, noise is not None)
+        if len(idx) == 1:  # the lone robot's cell's few candidates, on Python numbers
+            segs, circs = self.geometry.grid.cell_items(int(idx[0]), *poses[0, :2].tolist())
+            if len(segs) == 0 and len(circs) == 0:
+                value, sigma = self._levels("ir", None, noise is not None)
+            else:
+                origins, angles = sensors_mod.ir_rays_one(poses)
+                dist = np.array([raycast.cast_lone(self.geometry, segs, circs, origins, angles, epuck.IR_MAX_RANGE)])
+                value, sigma = sensors_mod.ir_levels(dist, noise is not None)
         else:
             origins, angles = sensors_mod.ir_rays(poses)
             dist = raycast.cast_rays_batch(self.geometry, poses[:, :2], origins, angles, epuck.IR_MAX_RANGE, idx,
