@@ -194,6 +194,7 @@ def kernel_times(name, batch, n_steps, repeats=3):
     from navbench.world import raycast
     from navbench.world import sensors as sensors_mod
     from navbench.world.noise import normal
+    from navbench.world.sim import scaled
 
     run = _Recording(name, batch, n_steps)
     sim, cfg, poses, obs = run.sim, run.config, run.poses, run.observations
@@ -220,11 +221,11 @@ def kernel_times(name, batch, n_steps, repeats=3):
 
     def ir(_):
         for k in steps:
-            sim._ir(idx, poses[k], cfg.ir_noise * noise[k]["ir"])
+            sim._ir(idx, poses[k], scaled(noise[k]["ir"], cfg.ir_noise))
 
     def ground(_):
         for k in steps:
-            sim._ground(poses[k], lines, line_world, floor, cfg.ground_noise * noise[k]["ground"])
+            sim._ground(poses[k], lines, line_world, floor, scaled(noise[k]["ground"], cfg.ground_noise))
 
     def lidar(fan):
         for k in steps:

@@ -38,6 +38,11 @@ PHYSICS = ("pymunk", "kinematic")  #: the physics backends
 assert sensors_mod.IR_REACH <= raycast.GRID_REACH  # the grid cell's candidates serve every IR ray
 
 
+def scaled(normals, scale):
+    """Standard normals times ``scale`` (the same array for 1: x * 1.0 is x); None stays None."""
+    return normals if normals is None or scale == 1.0 else scale * normals
+
+
 class Simulation:
     """B worlds stepped together; a single episode is a batch of one.
 
@@ -149,10 +154,10 @@ class Simulation:
         obs.update(pose=self.physics.poses, odometry=self.odometry.pose, encoders=self.odometry.readings,
                    contact=self.physics.contact, time=self.time)  # copied on return
         if cfg.ir:
-            self._put("ir", idx, self._ir(idx, poses, cfg.ir_noise * noise["ir"] if noise else None))
+            self._put("ir", idx, self._ir(idx, poses, scaled(noise.get("ir"), cfg.ir_noise)))
         if cfg.ground:
             self._put("ground", idx, self._ground(poses, lines, line_world, floor,
-                                                  cfg.ground_noise * noise["ground"] if noise else None))
+                                                  scaled(noise.get("ground"), cfg.ground_noise)))
         if cfg.lidar:
             ranges = fan.cast(poses[:, :2], poses[:, 2])
             self._put("lidar", idx, sensors_mod.lidar_ranges(ranges, cfg.lidar_range, noise.get("lidar"),
