@@ -167,13 +167,14 @@ def _run_batch(items, config, dt, physics):
     start_wall = time.perf_counter()
     k = 0
     while n_active:
-        wheels = None if whole else np.zeros((n, 2))
+        wheels = None
         for controller, members in groups.values():
             w, f = controller.act(_subset(obs, members))
-            if whole:
+            if whole and np.shape(w) == (n, 2):  # one controller for all: its own array, as it is
                 wheels = w
             else:
-                wheels[members] = w
+                wheels = np.zeros((n, 2)) if wheels is None else wheels
+                wheels[members] = w  # (any shape that broadcasts to its rows)
             f = np.asarray(f, dtype=bool)
             if np.count_nonzero(f):  # rarely: most controllers never fail (count_nonzero: the cheapest any)
                 failed[members] |= f & active[members]
@@ -317,7 +318,7 @@ class _Recorder:
         self.last_bin = np.full(len(episodes), -1)
         self.last_k = np.full(len(episodes), -1)
         self._bin = None  # the bin last sampled, with one rate for all
-        self.snapshots = []  # (k, robot indices (M,), rows (M, 5): t, x, y, theta, coverage)
+        self.snapshots = []  # (robot indices (M,), rows (M, 5): t, x, y, theta, coverage)
         self._series = None
 
     def sample(self, k, poses, frac, active):

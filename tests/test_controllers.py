@@ -163,3 +163,37 @@ def test_interleaved_algorithms_share_a_batch_and_come_back_in_order():
         assert same_metrics(alone.metrics, res.metrics)
     assert _as_slice(np.array([2, 3, 4])) == slice(2, 5)
     assert np.array_equal(_as_slice(np.array([0, 2])), [0, 2])
+
+
+def test_lidar_braitenberg_acts_the_same_alone_and_in_a_batch_on_near_ties():
+    """The escape rule compares the summed proximity of the two sides; the sums must not depend on
+    the batch (NumPy sums a fancy-indexed, column-major copy in another order than one row alone:
+    the rule reads the beams as views). Readings whose sides hold the same values in another order
+    are near ties that any change of summation order would flip."""
+    rng = np.random.default_rng(3)
+    n, beams = 48, 180
+    lidar = rng.uniform(0.05, 1.5, (n, beams))
+    window = np.arange(beams // 4, beams // 2)
+    lidar[:, beams - 1 - window] = lidar[:, rng.permutation(window)]  # the mirror side: the same values, shuffled
+    obs = {"pose": np.zeros((n, 3)), "lidar": lidar}
+    params = {"escape_distance": 1.6}  # everything is head-on: every robot starts an escape
+    batch = get("braitenberg_lidar")(params)
+    batch.reset(obs, None)
+    together = batch.act(obs)[0]
+    for b in range(n):
+        alone = get("braitenberg_lidar")(params)
+        one = {"pose": obs["pose"][b:b + 1], "lidar": lidar[b:b + 1]}
+        alone.reset(one, None)
+        assert alone.act(one)[0].tobytes() == together[b:b + 1].tobytes()
+    assert (together[:, 0] != together[:, 1]).all()  # all spinning
+    assert len(set(np.sign(together[:, 0]).tolist())) == 2  # both ways
+
+
+def test_wheel_speeds_that_broadcast_to_the_batch_are_accepted():
+    """A controller may return one (2,) command for all its robots, alone or as the batch's only one."""
+    path = "tests.plugins.my_controller:OneCommand"
+    runs = run_episodes([Episode(path, scenario("empty_room"), params={"speed": 3.0}, duration=2.0, seed=s)
+                         for s in range(3)])
+    single = run_episode(Episode(path, scenario("empty_room"), params={"speed": 3.0}, duration=2.0))
+    for r in runs + [single]:
+        assert abs(r.metrics["path_length_m"] - 3.0 * 0.0205 * 2.0) < 0.02

@@ -318,3 +318,13 @@ def test_motion_metrics_of_one_robot_are_its_row_of_a_batch():
             assert getattr(m, name).tobytes() == getattr(batch, name)[b:b + 1].tobytes(), name
         assert m.onsets[0] == batch.onsets[b] and len(m.onsets[0]) > 5
     assert np.isfinite(batch.time_to_goal).any()
+
+
+def test_within_distance_takes_numbers_on_the_boundary_too():
+    """Scalars (0-d offsets) take the same test as arrays, the hypot fallback on the edge included."""
+    from navbench.metrics.coverage import within_distance
+    from navbench.world.raycast import point_segment_distance
+
+    for args in [(0.0, 0.5, 0.0, 0.0, 1.0, 0.0, 0.5), (0.3, 0.1, 0.0, 0.0, 1.0, 0.0, 0.5), (2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.5)]:
+        got = within_distance(*args)
+        assert np.shape(got) == () and bool(got) == bool(point_segment_distance(*args[:6]) <= args[6])

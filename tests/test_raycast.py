@@ -475,31 +475,41 @@ def test_an_empty_cell_is_one_the_query_finds_empty(origins, far):
         assert GEOMETRY.grid.is_empty(w, x, y) == (k not in listed)
         segs, circs = GEOMETRY.grid.cell_items(w, x, y)
         assert segs.tolist() == seg[owner == k].tolist() and circs.tolist() == circ[c_owner == k].tolist()
+    for bad in ([np.nan, 0.5], [0.5, np.inf], [-np.inf, np.nan]):  # a diverged robot: the cell query's, no error
+        with np.errstate(invalid="ignore"):
+            (owner, seg), (c_owner, circ) = GEOMETRY.grid.query(np.array([bad]), np.array([0]))
+        segs, circs = GEOMETRY.grid.cell_items(0, *bad)
+        assert segs.tolist() == seg.tolist() and circs.tolist() == circ.tolist()
 
 
 @settings(max_examples=60, deadline=None)
 @given(origins=all_world_origins(), turn=st.floats(-math.pi, math.pi), spread=st.floats(0.0, 0.025))
 def test_one_robots_rays_are_its_row_of_a_batch_cast(origins, turn, spread):
-    """cast_rays_batch for one robot (_cast_lone: its cell's candidates against every ray) gives the
-    ranges to the bit that the same robot gets as one row of a batch (the pair-expanding path),
-    for robots in free space and robots 0-6 cm from a wall or an obstacle's edge."""
+    """cast_lone (one robot's rays against its grid cell's candidates, on Python numbers) gives the
+    ranges to the bit that the same robot gets as one row of a batch cast (the pair-expanding path),
+    for robots in free space and robots 0-6 cm from a wall, an obstacle's edge or a circle (inside
+    some circles too)."""
     n = len(WORLDS)
     rng = np.random.default_rng(int(1e6 * (turn + 4)))
     near = []
     for w in WORLDS:
         a, b = np.split(w.segments[rng.integers(len(w.segments))], 2)
         near.append(a + rng.random() * (b - a) + rng.uniform(-0.06, 0.06, 2))
-    worlds = np.r_[np.arange(n), np.arange(n)]
-    origins = np.vstack([origins, near])[:, None, :] + rng.uniform(-spread, spread, (2 * n, 8, 2))
-    angles = turn + rng.uniform(-math.pi, math.pi, (2 * n, 8))
+    for w in (w for w in WORLDS if len(w.circles)):
+        x, y, r = w.circles[rng.integers(len(w.circles))]
+        near.append(np.array([x, y]) + (r + rng.uniform(-0.03, 0.06)) * np.array([np.cos(turn), np.sin(turn)]))
+    worlds = np.r_[np.arange(n), np.arange(n), [k for k, w in enumerate(WORLDS) if len(w.circles)]]
+    m = len(worlds)
+    origins = np.vstack([origins, near])[:, None, :] + rng.uniform(-spread, spread, (m, 8, 2))  # rays off the centre
+    angles = turn + rng.uniform(-math.pi, math.pi, (m, 8))
     centres = origins.mean(axis=1)
     reach = 0.07 + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
-    assert reach <= raycast.GRID_REACH  # the lone path serves it
+    assert reach <= raycast.GRID_REACH  # the grid cell's candidates serve every ray
     batch = raycast.cast_rays_batch(GEOMETRY, centres, origins, angles, 0.07, worlds, reach)
     for k, w in enumerate(worlds.tolist()):
-        alone = raycast.cast_rays_batch(GEOMETRY, centres[k:k + 1], origins[k:k + 1], angles[k:k + 1], 0.07,
-                                        np.array([w]), reach)
-        assert alone.tobytes() == batch[k:k + 1].tobytes()
+        segs, circs = GEOMETRY.grid.cell_items(w, *centres[k].tolist())
+        alone = raycast.cast_lone(GEOMETRY, segs, circs, origins[k].tolist(), angles[k], 0.07)
+        assert np.array(alone).tobytes() == batch[k].tobytes()
     assert (batch[n:] < 0.07).any()  # some rays hit
 
 

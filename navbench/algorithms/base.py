@@ -175,12 +175,5 @@ class Controller:
 
 
 def no_failure(obs):
-    """The all-False failure flag for a batch (read-only, shared by batches of a size)."""
-    n = len(obs["pose"])
-    if n not in _NO_FAILURE:
-        _NO_FAILURE[n] = np.zeros(n, dtype=bool)
-        _NO_FAILURE[n].flags.writeable = False
-    return _NO_FAILURE[n]
-
-
-_NO_FAILURE = {}  # batch size -> no_failure's flag
+    """The all-False failure flag for a batch."""
+    return np.zeros(len(obs["pose"]), dtype=bool)

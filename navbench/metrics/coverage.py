@@ -86,14 +86,15 @@ def within_distance(px, py, ax, ay, bx, by, r):
     ``dx**2 + dy**2`` could disagree with ``np.hypot``, are decided by
     ``np.hypot``: the answer is exactly the simple twin's.
     """
-    return _inside(*point_segment_offset(px, py, ax, ay, bx, by), r)
+    dx, dy = point_segment_offset(px, py, ax, ay, bx, by)
+    return _inside(np.asarray(dx), np.asarray(dy), r)  # arrays, 0-d for numbers: _inside indexes them
 
 
 def _inside(dx, dy, r):
     """(same shape) bool: the offsets (dx, dy) no longer than ``r``: see :func:`within_distance`."""
     q = dx * dx + dy * dy
     r2 = r * r
-    inside = q <= r2 * (1.0 + 1e-12)
+    inside = np.asarray(q <= r2 * (1.0 + 1e-12))  # an array even for 0-d offsets
     edge = inside & (q > r2 * (1.0 - 1e-12))
     if np.count_nonzero(edge):
         inside[edge] = np.hypot(dx[edge], dy[edge]) <= r
@@ -145,14 +146,13 @@ class CoverageGrid:
         if active is None and len(p0) == 1:  # one robot: no index array needed
             idx = _ONLY
         else:
-            idx = np.arange(len(p0)) if active is None else active.nonzero()[0]
+            idx = np.arange(len(p0)) if active is None else np.asarray(active).nonzero()[0]
         if len(idx) == 0:
             return
         if len(idx) == 1:
             r = int(idx[0])
             move = p0[r].tolist() + p1[r].tolist()
-            if all(map(math.isfinite, move)):  # else the batched path below marks nothing
-                self._update_one(r, *move)
+            if all(map(math.isfinite, move)) and self._update_one(r, *move):  # else the batched path
                 return
         a, b = p0[idx], p1[idx]
         org = self.origins[idx]
@@ -171,7 +171,8 @@ class CoverageGrid:
         """:meth:`update` for the one robot ``r`` moving from (ax, ay) to (bx, by): the same
         cells, its window set up with Python floats (the same IEEE operations, in the same
         order, as the batched path; twin-tested) and marked through a view of its grid,
-        instead of a few dozen tiny NumPy calls."""
+        instead of a few dozen tiny NumPy calls. Returns False, marking nothing, for a window
+        wider than the grid (the batched path masks the cells off it)."""
         res, radius = self.res, self.radius
         ox, oy = self._origins[r]
         ny, nx = self._shapes[r]
@@ -179,8 +180,8 @@ class CoverageGrid:
         i0y = math.floor((min(ay, by) - radius - oy) / res)
         width = max(math.ceil((max(ax, bx) + radius - ox) / res) - i0x,
                     math.ceil((max(ay, by) + radius - oy) / res) - i0y) + 1
-        if width > min(nx, ny):  # a window wider than the grid: the batched path masks cells off it
-            return self._masked_one(r, ax, ay, bx, by, i0x, i0y, width)
+        if width > min(nx, ny):  # a window wider than the grid: left to the batched path, which masks it
+            return False
         i0x, i0y = min(max(i0x, 0), nx - width), min(max(i0y, 0), ny - width)  # inside (see _window_cells)
         xs, ys, grid = self._lone_views(r)
         dx, dy = point_segment_offset(xs[i0x:i0x + width], ys[i0y:i0y + width], ax, ay, bx, by)
@@ -188,6 +189,7 @@ class CoverageGrid:
         hit = _inside(dx, dy, radius) & (window == UNCOVERED)
         window[hit] = COVERED
         self.count[r] += np.count_nonzero(hit)
+        return True
 
     def _lone_views(self, r):
         """Cell centres of world ``r``'s columns (nx,) and rows (ny, 1), m (``origin + i res``, as
@@ -197,18 +199,6 @@ class CoverageGrid:
             grid = self.state[self._offsets[r]:self._offsets[r] + ny * nx].reshape(ny, nx)
             self._views[r] = (ox + np.arange(nx) * self.res, (oy + np.arange(ny) * self.res)[:, None], grid)
         return self._views[r]
-
-    def _masked_one(self, r, ax, ay, bx, by, i0x, i0y, width):
-        """:meth:`_update_one` for a window wider than the grid (see :meth:`_masked_cells`)."""
-        res, (ox, oy), (ny, nx) = self.res, self._origins[r], self._shapes[r]
-        ix, iy = i0x + np.arange(width), (i0y + np.arange(width))[:, None]  # (W,), (W, 1)
-        dx, dy = point_segment_offset(ox + ix * res, oy + iy * res, ax, ay, bx, by)
-        swept = _inside(dx, dy, self.radius) & ((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))
-        ix, iy = np.minimum(np.maximum(ix, 0), nx - 1), np.minimum(np.maximum(iy, 0), ny - 1)
-        cells = (self._offsets[r] + iy * nx + ix)[swept]
-        new = cells[self.state[cells] == UNCOVERED]
-        self.state[new] = COVERED
-        self.count[r] += len(new)
 
     def _window_cells(self, idx, a, b, i0, width):
         """(flat cells, robot of each) swept by capsules a-b (K, 2), tested over a ``width``-cell

@@ -8,17 +8,21 @@ import numpy as np
 #: m, how far beyond its goal tolerance a robot must be known to be for its goal test to be skipped
 #: (far more than the rounding of the distances and of the path lengths summed since the last test)
 GOAL_SLACK = 1e-9
+#: steps after which the goal test runs whatever the margins (bounds the rounding summed in them:
+#: 4,096 steps of 1e-14 each, for worlds up to ~100 m, stay far below GOAL_SLACK)
+GOAL_RETEST = 4096
 
 
 class MotionMetrics:
     """Path length (m), contact onsets and contact time (s), first goal reach (s) for B robots.
 
-    goals: (B, 2) m, NaN rows for worlds without a goal; tolerance: m. ``arrived`` (B,) bool:
-    the robot is within the tolerance of its goal at the last update (as :meth:`at_goal`).
+    goals: (B, 2) m, NaN rows for worlds without a goal; tolerance: m. ``arrived`` (B,) bool,
+    read-only: the robot is within the tolerance of its goal at the last update (as :meth:`at_goal`).
 
     The goal test is skipped while every robot is farther from its goal than it can have
     travelled since its last test: its distance then, less the path since, still exceeds the
-    tolerance (by :data:`GOAL_SLACK`), so the test would say no.
+    tolerance (by :data:`GOAL_SLACK`), so the test would say no; and at least every
+    :data:`GOAL_RETEST` steps.
     """
 
     def __init__(self, poses, goals, tolerance, dt):
@@ -39,14 +43,17 @@ class MotionMetrics:
 
     def at_goal(self, poses):
         """(B,) bool: the body centre is within the tolerance of the goal."""
-        d = np.hypot(poses[:, 0] - self.goals[:, 0], poses[:, 1] - self.goals[:, 1])
-        return d <= self.tolerance  # NaN goals compare False
+        return self._distance(poses) <= self.tolerance  # NaN goals compare False
+
+    def _distance(self, poses):
+        return np.hypot(poses[:, 0] - self.goals[:, 0], poses[:, 1] - self.goals[:, 1])
 
     def _test_goal(self, poses, t, active=None):
         """Test every robot at ``poses``: set ``arrived`` and the margins, and record time ``t`` (s)
         as the first goal reach of the ``active`` robots (None: all) that arrived."""
-        d = np.hypot(poses[:, 0] - self.goals[:, 0], poses[:, 1] - self.goals[:, 1])
+        d = self._distance(poses)
         self.arrived = d <= self.tolerance  # NaN goals compare False
+        self._untested = 0  # steps since this test
         self._margin = np.where(self._has_goal, d - self.tolerance, np.inf)  # m to travel before arriving
         reached = self.arrived & np.isnan(self.time_to_goal)
         if active is not None:
@@ -75,8 +82,9 @@ class MotionMetrics:
                 self.onsets[b].append(t)
         self.in_contact = contact.copy() if active is None else np.where(active, contact, self.in_contact)
         self._margin -= step  # finished robots do not move; a NaN step makes the margin NaN: tested
-        if np.count_nonzero(self._margin > GOAL_SLACK) == len(self._margin):  # all (NaN margins are not)
-            self.arrived = self._nobody
+        self._untested += 1
+        if self._untested < GOAL_RETEST and np.count_nonzero(self._margin > GOAL_SLACK) == len(self._margin):
+            self.arrived = self._nobody  # every margin holds (NaN margins do not)
         else:
             self._test_goal(new, t, active)
 
@@ -92,7 +100,8 @@ class MotionMetrics:
                 self.onsets[0].append(t)
         self.in_contact = np.array([touching])
         self._margin[0] -= step
-        if self._margin[0] > GOAL_SLACK:  # False for a NaN margin: tested
+        self._untested += 1
+        if self._untested < GOAL_RETEST and self._margin[0] > GOAL_SLACK:  # False for a NaN margin: tested
             self.arrived = self._nobody
         else:
             self._test_goal(np.array([new]), t)

@@ -5,7 +5,8 @@ Three kernels, all pure functions over arrays:
 * :func:`cast_dense` - every ray against every primitive of one world (the
   simple reference, used by :meth:`navbench.world.World.cast_rays`);
 * :func:`cast_rays_batch` - rays with their own origins (IR sensors) in B
-  worlds at once, after dropping primitives beyond reach of each robot;
+  worlds at once, after dropping primitives beyond reach of each robot
+  (:func:`cast_lone`: the same for one robot, on Python numbers);
 * :func:`cast_fan` - a lidar fan of evenly spaced beams per robot: each
   candidate primitive's angular interval becomes a beam-index range, only
   those (primitive, beam) pairs are tested, first hits are scattered with
@@ -199,6 +200,8 @@ class Grid:
         n_cells = int(sizes.sum())
         self.segments = self._cell_lists(*boxes["segments"], g.segment_world, n_cells)
         self.circles = self._cell_lists(*boxes["circles"], g.circle_world, n_cells)
+        for a in (*self.segments, *self.circles):  # cell_items hands out views of them
+            a.flags.writeable = False
         self._lists = None  # the same as Python lists, for cell_items
 
     def _cell(self, xy, worlds):
@@ -232,8 +235,8 @@ class Grid:
                            self.segments[0].tolist(), self.circles[0].tolist())
         origin, shape, offset, seg_start, circ_start = self._lists
         (ox, oy), (nx, ny) = origin[world], shape[world]
-        ix = min(max(math.floor((x - ox) / GRID_CELL), 0), nx - 1)
-        iy = min(max(math.floor((y - oy) / GRID_CELL), 0), ny - 1)
+        ix = min(max(_floor((x - ox) / GRID_CELL), 0), nx - 1)
+        iy = min(max(_floor((y - oy) / GRID_CELL), 0), ny - 1)
         cell = offset[world] + iy * nx + ix
         return (self.segments[1][seg_start[cell]:seg_start[cell + 1]],
                 self.circles[1][circ_start[cell]:circ_start[cell + 1]])
@@ -252,6 +255,15 @@ class Grid:
             owner, pos = _expand(first, count)
             out.append((owner, items[pos]))
         return tuple(out)
+
+
+def _floor(v):
+    """``math.floor`` of a Python float, or for NaN and infinities the integer NumPy's
+    ``floor(...).astype(np.int64)`` gives (what :meth:`Grid._cell` computes; no exception)."""
+    if math.isfinite(v):
+        return math.floor(v)
+    with np.errstate(invalid="ignore"):
+        return int(np.floor(np.array([v])).astype(np.int64)[0])
 
 
 #: m, how far clear of every primitive a lone fan's origin must be for :meth:`FanCaster._cast_one` (a
@@ -283,9 +295,6 @@ def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None, 
     worlds = np.arange(n_robots) if worlds is None else np.asarray(worlds)
     if reach is None:
         reach = max_range + np.max(np.hypot(*(origins - centres[:, None, :]).transpose(2, 0, 1)))
-    if n_robots == 1 and reach <= GRID_REACH:  # one robot: its cell's few candidates, on Python numbers
-        segs, circs = geometry.grid.cell_items(int(worlds[0]), *centres[0].tolist())
-        return np.array([cast_lone(geometry, segs, circs, origins[0].tolist(), angles[0], max_range)])
     out = np.full(n_robots * n_rays, float(max_range))
     dirs_x = np.cos(angles).ravel()
     dirs_y = np.sin(angles).ravel()
@@ -313,8 +322,8 @@ def cast_lone(geometry, segs, circs, origins, angles, max_range):
 
     The float operations of :func:`ray_segment_distance` and :func:`ray_circle_distance`, in their
     order (directions from NumPy, as in the batch), each hit kept as ``np.minimum.at`` keeps it: the
-    ranges :func:`cast_rays_batch` gives the robot in a batch, to the bit (twin-tested), without the
-    dozens of NumPy calls a handful of pairs would cost.
+    ranges :func:`cast_rays_batch` gives the robot (candidates from the grid), to the bit
+    (twin-tested), without the dozens of NumPy calls a handful of pairs would cost.
     """
     max_range = float(max_range)
     if len(segs) == 0 and len(circs) == 0:

@@ -172,20 +172,20 @@ def lidar_ranges(ranges, max_range, noise=None, sigma=0.0):
     if noise is None or sigma == 0.0:
         return ranges
     if not callable(noise):  # every beam's normals: noise on all, then the beams that missed reset
-        noisy = np.multiply(noise, sigma * max_range)
-        np.add(ranges, noisy, out=noisy)
-        np.maximum(noisy, 0.0, out=noisy)
-        np.minimum(noisy, max_range, out=noisy)
-        return np.where(ranges < max_range, noisy, float(max_range))
+        return np.where(ranges < max_range, _noisy_ranges(ranges, noise, sigma, max_range), float(max_range))
     flat = (ranges < max_range).ravel().nonzero()[0]
-    z = noise(flat)
-    noisy = np.multiply(z, sigma * max_range)
-    np.add(ranges.ravel()[flat], noisy, out=noisy)
-    np.maximum(noisy, 0.0, out=noisy)
-    np.minimum(noisy, max_range, out=noisy)
+    noisy = _noisy_ranges(ranges.ravel()[flat], noise(flat), sigma, max_range)
     out = np.full(ranges.size, float(max_range))
     out[flat] = noisy
     return out.reshape(ranges.shape)
+
+
+def _noisy_ranges(ranges, z, sigma, max_range):
+    """``ranges`` plus ``z * sigma * max_range``, clipped to [0, max_range] (a new array)."""
+    noisy = np.multiply(z, sigma * max_range)
+    np.add(ranges, noisy, out=noisy)
+    np.maximum(noisy, 0.0, out=noisy)
+    return np.minimum(noisy, max_range, out=noisy)
 
 
 def _rint(q):

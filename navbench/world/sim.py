@@ -120,7 +120,7 @@ class Simulation:
 
     def _subset(self, idx):
         """Geometry, floor lines and lidar caster of the worlds ``idx`` (cached: the active set changes rarely)."""
-        key = None if idx is self._every else idx.tobytes()  # None: every world
+        key = None if len(idx) == self.n_worlds else idx.tobytes()  # None: every world (idx: sorted, unique)
         if key not in self._subsets:
             if len(idx) == self.n_worlds:
                 geometry, lines, line_world, floor = self.geometry, self.lines, self.line_world, self.floor
