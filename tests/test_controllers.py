@@ -197,3 +197,20 @@ def test_wheel_speeds_that_broadcast_to_the_batch_are_accepted():
     single = run_episode(Episode(path, scenario("empty_room"), params={"speed": 3.0}, duration=2.0))
     for r in runs + [single]:
         assert abs(r.metrics["path_length_m"] - 3.0 * 0.0205 * 2.0) < 0.02
+
+
+def test_trajectories_sample_each_bin_once_and_runs_end_on_time_in_a_mixed_batch():
+    """The recorder stores the first step of each 1/trajectory_hz bin (and the last step), and each run
+    of a batch ends at its own duration, whatever its batch-mates' durations and rates."""
+    dt = 0.032
+    mixed = [(3.0, 10.0), (1.7, 10.0), (2.5, 4.0), (0.5, 10.0)]
+    one_rate = [(3.0, 10.0), (1.7, 10.0), (0.5, 10.0)]  # sampled on one number for the batch
+    batches = [[Episode("random", scenario("dense"), seed=s, duration=d, trajectory_hz=hz)
+                for s, (d, hz) in enumerate(runs)] for runs in (mixed, one_rate)]
+    for ep, r in ((ep, r) for eps in batches for ep, r in zip(eps, run_episodes(eps))):
+        steps = int(round(ep.duration / dt))
+        assert r.metrics["sim_time_s"] == steps * dt
+        bins = np.floor(np.arange(steps + 1) * dt * ep.trajectory_hz + 1e-9)
+        first = np.flatnonzero(np.r_[True, bins[1:] > bins[:-1]])  # the first step of each bin
+        expected = np.unique(np.r_[first, steps]) * dt
+        np.testing.assert_allclose(r.trajectory[:, 0], expected, rtol=0, atol=1e-12)
