@@ -465,15 +465,15 @@ def test_grid_candidates_hold_every_primitive_within_reach(origins, reach):
 @settings(max_examples=60, deadline=None)
 @given(origins=all_world_origins(), far=st.floats(-3.0, 3.0))
 def test_an_empty_cell_is_one_the_query_finds_empty(origins, far):
-    """Grid.is_empty (Python numbers, for lone robots) answers for the same cell as Grid.query,
-    off the grid too (both clip to its edge cells)."""
+    """Grid.cell_items (Python numbers, for lone robots) lists what Grid.query lists for the same
+    cell, empty or not, off the grid too (both clip to its edge cells)."""
     points = np.vstack([origins, origins + far])
     worlds = np.r_[np.arange(len(WORLDS)), np.arange(len(WORLDS))]
     (owner, seg), (c_owner, circ) = GEOMETRY.grid.query(points, worlds)
     listed = set(owner.tolist()) | set(c_owner.tolist())
     for k, ((x, y), w) in enumerate(zip(points.tolist(), worlds.tolist())):
-        assert GEOMETRY.grid.is_empty(w, x, y) == (k not in listed)
         segs, circs = GEOMETRY.grid.cell_items(w, x, y)
+        assert (len(segs) == 0 and len(circs) == 0) == (k not in listed)
         assert segs.tolist() == seg[owner == k].tolist() and circs.tolist() == circ[c_owner == k].tolist()
     for bad in ([np.nan, 0.5], [0.5, np.inf], [-np.inf, np.nan]):  # a diverged robot: the cell query's, no error
         with np.errstate(invalid="ignore"):

@@ -288,7 +288,8 @@ def test_readings_from_fixed_levels_are_those_of_the_sensor_models(noisy):
         assert got.tobytes() == sensors.ground_values(floor, z).tobytes()
         got[...] = -1.0  # a caller writing into its readings
     lone = Simulation(worlds[:1], sensors=SensorConfig(noise=noisy))
-    assert lone.geometry.grid.is_empty(0, *lone.physics.poses[0, :2].tolist())
+    segs, circs = lone.geometry.grid.cell_items(0, *lone.physics.poses[0, :2].tolist())
+    assert len(segs) == 0 and len(circs) == 0  # the start's cell is empty: the levels path
     for _ in range(3):
         z = rng.normal(size=(1, 8)) if noisy else None
         got = lone._ir(np.array([0]), lone.physics.poses, z)

@@ -82,11 +82,7 @@ class MotionMetrics:
                 self.onsets[b].append(t)
         self.in_contact = contact.copy() if active is None else np.where(active, contact, self.in_contact)
         self._margin -= step  # finished robots do not move; a NaN step makes the margin NaN: tested
-        self._untested += 1
-        if self._untested < GOAL_RETEST and np.count_nonzero(self._margin > GOAL_SLACK) == len(self._margin):
-            self.arrived = self._nobody  # every margin holds (NaN margins do not)
-        else:
-            self._test_goal(new, t, active)
+        self._after_step(np.count_nonzero(self._margin > GOAL_SLACK) == len(self._margin), new, t, active)
 
     def _update_one(self, old, new, touching, t):
         """:meth:`update` for one robot, poses as Python numbers: the same float operations
@@ -100,8 +96,13 @@ class MotionMetrics:
                 self.onsets[0].append(t)
         self.in_contact = np.array([touching])
         self._margin[0] -= step
+        self._after_step(self._margin[0] > GOAL_SLACK, np.array([new]), t)
+
+    def _after_step(self, clear, poses, t, active=None):
+        """Skip the goal test if every margin holds (``clear``; False where a margin is NaN) and the
+        last test is fewer than :data:`GOAL_RETEST` steps back, else test at ``poses``."""
         self._untested += 1
-        if self._untested < GOAL_RETEST and self._margin[0] > GOAL_SLACK:  # False for a NaN margin: tested
+        if clear and self._untested < GOAL_RETEST:
             self.arrived = self._nobody
         else:
-            self._test_goal(np.array([new]), t)
+            self._test_goal(poses, t, active)

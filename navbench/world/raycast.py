@@ -222,11 +222,6 @@ class Grid:
         start = np.concatenate([[0], np.cumsum(np.bincount(cells, minlength=n_cells))])
         return start, prim[order]
 
-    def is_empty(self, world, x, y):
-        """True if the cell holding (x, y) m in ``world`` lists no primitive (see :meth:`cell_items`)."""
-        segs, circs = self.cell_items(world, x, y)
-        return len(segs) == 0 and len(circs) == 0
-
     def cell_items(self, world, x, y):
         """(segment indices, circle indices) listed in the cell holding (x, y) m in ``world``: the
         cell :meth:`query` looks up, found with the same float operations on Python numbers."""
