@@ -132,6 +132,8 @@ class CoverageGrid:
         self._origins, self._shapes = self.origins.tolist(), self.shapes.tolist()  # for _update_one
         self._offsets = self.offsets.tolist()
         self._views = {}  # world -> _lone_views
+        #: per robot: origins (B, 2), shapes (B, 2) ny nx, the same reversed (nx ny) and offsets (B,)
+        self._rows = (self.origins, self.shapes, np.ascontiguousarray(self.shapes[:, ::-1]), self.offsets)
 
     @property
     def fraction(self):
@@ -154,18 +156,28 @@ class CoverageGrid:
             move = p0[r].tolist() + p1[r].tolist()
             if all(map(math.isfinite, move)) and self._update_one(r, *move):  # else the batched path
                 return
-        a, b = p0[idx], p1[idx]
-        org = self.origins[idx]
-        i0 = np.floor((np.minimum(a, b) - self.radius - org) / self.res).astype(np.int64)  # (K, 2) x, y cells
-        i1 = np.ceil((np.maximum(a, b) + self.radius - org) / self.res).astype(np.int64)
+        every = len(idx) == len(self.count)  # every robot: whole arrays instead of index copies
+        a, b = (p0, p1) if every else (p0.take(idx, axis=0), p1.take(idx, axis=0))
+        rows = self._rows if every else self._rows_of(idx)
+        i0 = np.floor((np.minimum(a, b) - self.radius - rows[0]) / self.res).astype(np.int64)  # (K, 2) x, y cells
+        i1 = np.ceil((np.maximum(a, b) + self.radius - rows[0]) / self.res).astype(np.int64)
         width = int((i1 - i0).max()) + 1
         if width <= self._narrowest:
-            cells, k = self._window_cells(idx, a, b, i0, width)
+            cells, k = self._window_cells(rows, a, b, i0, width)
         else:
-            cells, k = self._masked_cells(idx, a, b, i0, width)
+            cells, k = self._masked_cells(rows, a, b, i0, width)
         new = self.state[cells] == UNCOVERED
         self.state[cells[new]] = COVERED
-        self.count[idx] += np.bincount(k[new], minlength=len(idx))
+        added = np.bincount(k[new], minlength=len(idx))
+        if every:
+            self.count += added
+        else:
+            self.count[idx] += added
+
+    def _rows_of(self, idx):
+        """(origins (K, 2) m, shapes (K, 2) ny nx, shapes reversed (K, 2) nx ny, offsets (K,)) of
+        robots ``idx``: :attr:`_rows` cut to them."""
+        return tuple(a.take(idx, axis=0) for a in self._rows)
 
     def _update_one(self, r, ax, ay, bx, by):
         """:meth:`update` for the one robot ``r`` moving from (ax, ay) to (bx, by): the same
@@ -200,39 +212,41 @@ class CoverageGrid:
             self._views[r] = (ox + np.arange(nx) * self.res, (oy + np.arange(ny) * self.res)[:, None], grid)
         return self._views[r]
 
-    def _window_cells(self, idx, a, b, i0, width):
+    def _window_cells(self, rows, a, b, i0, width):
         """(flat cells, robot of each) swept by capsules a-b (K, 2), tested over a ``width``-cell
         window per robot from ``i0`` (K, 2), first moved inside the grid (it fits: the grid
         is at least ``width`` wide). The cells it then spans beyond the capsule's box are
-        more than a cell from the capsule, so the swept cells are :meth:`_masked_cells`'s."""
-        nx_ny = self.shapes[idx, ::-1]
+        more than a cell from the capsule, so the swept cells are :meth:`_masked_cells`'s.
+        ``rows``: the robots' :attr:`_rows`."""
+        org, _, nx_ny, offsets = rows
         i0 = np.minimum(np.maximum(i0, 0), nx_ny - width)
         offs = np.arange(width)
         ix = i0[:, 0, None, None] + offs  # (K, 1, W)
         iy = i0[:, 1, None, None] + offs[:, None]  # (K, W, 1)
-        swept = self._swept(idx, a, b, ix, iy)
-        flat = (self.offsets[idx][:, None, None] + iy * nx_ny[:, 0, None, None]) + ix  # (K, W, W)
+        swept = self._swept(org, a, b, ix, iy)
+        flat = (offsets[:, None, None] + iy * nx_ny[:, 0, None, None]) + ix  # (K, W, W)
         return flat.ravel()[swept], swept // (width * width)
 
-    def _masked_cells(self, idx, a, b, i0, width):
+    def _masked_cells(self, rows, a, b, i0, width):
         """:meth:`_window_cells` for windows wider than a grid: cells off the grid are masked out."""
+        org, shapes, _, offsets = rows
         offs = np.arange(width)
         ix = i0[:, 0, None, None] + offs  # (K, 1, W)
         iy = i0[:, 1, None, None] + offs[:, None]  # (K, W, 1)
-        ny = self.shapes[idx, 0][:, None, None]
-        nx = self.shapes[idx, 1][:, None, None]
-        hit = np.zeros((len(idx), width, width), dtype=bool)
-        hit.flat[self._swept(idx, a, b, ix, iy)] = True
+        ny = shapes[:, 0][:, None, None]
+        nx = shapes[:, 1][:, None, None]
+        hit = np.zeros((len(offsets), width, width), dtype=bool)
+        hit.flat[self._swept(org, a, b, ix, iy)] = True
         # bounds are tested on the (K, 1, W) and (K, W, 1) factors, before they broadcast to (K, W, W)
         hit &= ((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))
-        row = self.offsets[idx][:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
+        row = offsets[:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
         flat = row + np.minimum(np.maximum(ix, 0), nx - 1)
         k, _, _ = np.nonzero(hit)
         return flat[hit], k
 
-    def _swept(self, idx, a, b, ix, iy):
-        """Flat indices into (K, W, W) of the cells (iy, ix) whose centre the capsules a-b cover."""
-        org = self.origins[idx]
+    def _swept(self, org, a, b, ix, iy):
+        """Flat indices into (K, W, W) of the cells (iy, ix) whose centre the capsules a-b cover
+        (``org`` (K, 2): the robots' grid origins)."""
         cx = org[:, 0, None, None] + ix * self.res
         cy = org[:, 1, None, None] + iy * self.res
         dx, dy = point_segment_offset(cx, cy, a[:, 0, None, None], a[:, 1, None, None],

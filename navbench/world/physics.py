@@ -135,6 +135,7 @@ class BatchPhysics:
         self.substeps = int(substeps)
         self.poses = np.array([s.pose() for s in self.spaces], dtype=float).reshape(-1, 3)
         self.contact = np.zeros(len(worlds), dtype=bool)
+        self._every = np.arange(len(worlds))
         self._query_info = ffi.new("cpPointQueryInfo *")
         self._iterations = [SOLVER_ITERATIONS] * len(worlds)
         # a robot farther than this from every solid cannot touch one within a control step
@@ -156,14 +157,20 @@ class BatchPhysics:
                 return self._step_one(left, right)
         wheels = np.minimum(np.maximum(np.asarray(wheels, dtype=float), -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
         v, w = wheel_to_body(wheels[:, 0], wheels[:, 1])
-        idx = np.arange(len(self.spaces)) if active is None else np.flatnonzero(active)
+        every = active is None  # every world: whole arrays, no index copies
+        idx = self._every if every else np.flatnonzero(active)
         if len(idx) == 0:
             return wheels
-        vx, vy, yaw_rate = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
+        if every:
+            vx, vy, yaw_rate = self._control_velocities(v, w, self.poses[:, 2])
+        else:
+            vx, vy, yaw_rate = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
         poses, free, near = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), yaw_rate.tolist())
-        self.poses[idx] = poses
-        self._free[idx] = free
-        self.contact[idx] = False
+        poses = np.fromiter(poses, dtype=float, count=len(poses)).reshape(-1, 3)  # the fastest list to array
+        if every:
+            self.poses[:], self._free[:], self.contact[:] = poses, free, False
+        else:
+            self.poses[idx], self._free[idx], self.contact[idx] = poses, free, False
         for b in idx[np.array(near, dtype=bool)].tolist():
             self.contact[b] = self.spaces[b].in_contact()
         return wheels
@@ -179,8 +186,8 @@ class BatchPhysics:
         sin_half, sin_mid = np.sin(np.array([half_turn, mid])).tolist()
         chord = v * (sin_half / half_turn if half_turn != 0.0 else 1.0)
         vx, vy = chord * float(np.cos(mid)), chord * sin_mid
-        (pose,), (free,), (near,) = self._advance([0], [vx], [vy], [w])
-        self.poses[0] = pose
+        (x, y, a), (free,), (near,) = self._advance([0], [vx], [vy], [w])
+        self.poses[0] = x, y, a
         self._free[0] = free
         self.contact[0] = self.spaces[0].in_contact() if near else False
         return np.array([[left, right]])
@@ -207,8 +214,8 @@ class BatchPhysics:
         return vx, vy, w
 
     def _advance(self, idx, vx, vy, w):
-        """Run the sub-steps of worlds ``idx``; returns their poses (K, 3) and, after the
-        step, whether each robot is free and near (see :meth:`_surroundings`), as lists.
+        """Run the sub-steps of worlds ``idx``; returns their poses, flat (x0, y0, theta0, x1, ...), and,
+        after the step, whether each robot is free and near (see :meth:`_surroundings`), as lists.
 
         A free robot meets no contact in this step, so its solver holds only
         the two drive joints. If they also stay below their force limits (the
@@ -248,7 +255,7 @@ class BatchPhysics:
                 space_step(space, dt_sub)
             p = get_p(robot)
             x, y = p.x, p.y
-            poses.append((x, y, get_a(robot)))
+            poses += x, y, get_a(robot)
             ax, ay, room = anchors[b]
             if room - math.hypot(x - ax, y - ay) >= free_reach:  # still clear of every solid: no query needed
                 free.append(True)
