@@ -213,19 +213,28 @@ class CoverageGrid:
         return self._views[r]
 
     def _window_cells(self, rows, a, b, i0, width):
-        """(flat cells, robot of each) swept by capsules a-b (K, 2), tested over a ``width``-cell
-        window per robot from ``i0`` (K, 2), first moved inside the grid (it fits: the grid
-        is at least ``width`` wide). The cells it then spans beyond the capsule's box are
-        more than a cell from the capsule, so the swept cells are :meth:`_masked_cells`'s.
-        ``rows``: the robots' :attr:`_rows`."""
+        """(flat cells, robot of each) swept by capsules a-b (K, 2) and still uncovered, tested
+        over a ``width``-cell window per robot from ``i0`` (K, 2), first moved inside the grid
+        (it fits: the grid is at least ``width`` wide). The cells it then spans beyond the
+        capsule's box are more than a cell from the capsule, so the swept cells are
+        :meth:`_masked_cells`'s. Only the window's uncovered cells are tested (a robot mostly
+        drives over cells it has just covered), each by the same float operations as the
+        whole window would be. ``rows``: the robots' :attr:`_rows`."""
         org, _, nx_ny, offsets = rows
         i0 = np.minimum(np.maximum(i0, 0), nx_ny - width)
         offs = np.arange(width)
         ix = i0[:, 0, None, None] + offs  # (K, 1, W)
         iy = i0[:, 1, None, None] + offs[:, None]  # (K, W, 1)
-        swept = self._swept(org, a, b, ix, iy)
-        flat = (offsets[:, None, None] + iy * nx_ny[:, 0, None, None]) + ix  # (K, W, W)
-        return flat.ravel()[swept], swept // (width * width)
+        flat = ((offsets[:, None, None] + iy * nx_ny[:, 0, None, None]) + ix).ravel()  # (K W W,)
+        pos = (self.state[flat] == UNCOVERED).nonzero()[0]  # window positions k W W + j W + i
+        k = pos // (width * width)
+        rem = pos - k * (width * width)
+        j = rem // width
+        cx = org[:, 0][k] + (i0[:, 0][k] + (rem - j * width)) * self.res  # cell centres, as _swept computes them
+        cy = org[:, 1][k] + (i0[:, 1][k] + j) * self.res
+        dx, dy = point_segment_offset(cx, cy, a[:, 0][k], a[:, 1][k], b[:, 0][k], b[:, 1][k])
+        hit = _inside(dx, dy, self.radius)
+        return flat[pos[hit]], k[hit]
 
     def _masked_cells(self, rows, a, b, i0, width):
         """:meth:`_window_cells` for windows wider than a grid: cells off the grid are masked out."""
