@@ -159,14 +159,15 @@ class CoverageGrid:
         every = len(idx) == len(self.count)  # every robot: whole arrays instead of index copies
         a, b = (p0, p1) if every else (p0.take(idx, axis=0), p1.take(idx, axis=0))
         rows = self._rows if every else self._rows_of(idx)
-        i0 = np.floor((np.minimum(a, b) - self.radius - rows[0]) / self.res).astype(np.int64)  # (K, 2) x, y cells
-        i1 = np.ceil((np.maximum(a, b) + self.radius - rows[0]) / self.res).astype(np.int64)
+        org = rows[0]  # (K, 2) grid origins
+        i0 = np.floor((np.minimum(a, b) - self.radius - org) / self.res).astype(np.int64)  # (K, 2) x, y cells
+        i1 = np.ceil((np.maximum(a, b) + self.radius - org) / self.res).astype(np.int64)
         width = int((i1 - i0).max()) + 1
         if width <= self._narrowest:
             cells, k = self._window_cells(rows, a, b, i0, width)
         else:
             cells, k = self._masked_cells(rows, a, b, i0, width)
-        new = self.state[cells] == UNCOVERED
+        new = self.state[cells] == UNCOVERED  # (the window's cells are; the masked ones may be covered)
         self.state[cells[new]] = COVERED
         added = np.bincount(k[new], minlength=len(idx))
         if every:
@@ -237,7 +238,8 @@ class CoverageGrid:
         return flat[pos[hit]], k[hit]
 
     def _masked_cells(self, rows, a, b, i0, width):
-        """:meth:`_window_cells` for windows wider than a grid: cells off the grid are masked out."""
+        """The swept cells of :meth:`_window_cells` for windows wider than a grid, covered ones
+        included: cells off the grid are masked out."""
         org, shapes, _, offsets = rows
         offs = np.arange(width)
         ix = i0[:, 0, None, None] + offs  # (K, 1, W)

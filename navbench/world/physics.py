@@ -135,7 +135,8 @@ class BatchPhysics:
         self.substeps = int(substeps)
         self.poses = np.array([s.pose() for s in self.spaces], dtype=float).reshape(-1, 3)
         self.contact = np.zeros(len(worlds), dtype=bool)
-        self._every = np.arange(len(worlds))
+        self._every = np.arange(len(worlds))  # idx when every world steps (read-only: it is handed out)
+        self._every.flags.writeable = False
         self._query_info = ffi.new("cpPointQueryInfo *")
         self._iterations = [SOLVER_ITERATIONS] * len(worlds)
         # a robot farther than this from every solid cannot touch one within a control step

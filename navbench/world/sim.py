@@ -86,7 +86,8 @@ class Simulation:
         resolution = sensors.encoder_resolution if sensors.noise else 0.0
         self.odometry = sensors_mod.Odometry(self.physics.poses, resolution)
         self.step_count = 0
-        self._every = np.arange(self.n_worlds)  # idx when every world is active
+        self._every = np.arange(self.n_worlds)  # idx when every world is active (read-only: it is handed out)
+        self._every.flags.writeable = False
         self._subsets = {}
         self._fixed = {}  # _levels' cache: (sensor, bare floors or None, noisy) -> (value, sigma)
         widths = {"ir": 8, "ground": 3, "lidar": sensors.lidar_beams}
