@@ -251,6 +251,22 @@ def test_noise_drawn_ahead_is_the_noise_of_each_step(batch, monkeypatch):
         z = beams.for_step(step, idx)  # what the lidar model gets: every beam's, or the hits' on demand
         assert np.array_equal(z(flat), whole.ravel()[flat]) if callable(z) else np.array_equal(z, whole)
 
+@pytest.mark.parametrize("batch", [1, 11, 64, 3000])
+def test_named_streams_drawn_ahead_are_the_numbers_of_each_step(batch):
+    """Streams.normal / uniform (controllers' randomness, odometry slip) draw small batches' numbers
+    several steps ahead: the same numbers as normal(keys, step, n) / uniform(keys, step, n) at each
+    step, across block boundaries and jumps, and each call a new array a controller may change."""
+    streams = noise.Streams(("w", s, 3 * s) for s in range(batch))
+    for step in [0, 1, 2, 63, 64, 65, 3, 200, 2**40, 2**40 + 1, 1]:
+        for n in (1, 3):
+            for name, twin in (("normal", noise.normal), ("uniform", noise.uniform)):
+                got = getattr(streams, name)("s", step, n)
+                assert np.array_equal(got, twin(streams.keys("s"), step, n)), (name, step, n)
+                got[...] = -1.0  # a careless caller changes nothing the next call returns
+    assert np.array_equal(streams.uniform("s", 64, 3), noise.uniform(streams.keys("s"), 64, 3))
+    assert (streams._ahead[(noise.uniform, "s", 3)] is None) == (batch == 3000)  # big batches draw step by step
+
+
 
 @pytest.mark.parametrize("resolution", [0.0, 2 * np.pi / 1000])
 def test_odometry_of_one_robot_is_its_row_of_a_batch(resolution):

@@ -89,11 +89,15 @@ class Streams:
     """Named noise streams of a batch: ``streams.normal("ir", step, 8) -> (B, 8)``.
 
     ``identities`` is one tuple per robot, (world hash, world seed, episode seed).
+    A small batch draws a stream's numbers for several steps ahead in one pass
+    (every number is a pure function of key, step and index, so they are the
+    same to the bit); each call returns a fresh array.
     """
 
     def __init__(self, identities):
         self.identities = list(identities)
         self._keys = {}
+        self._ahead = {}  # (kind, name, n) -> _LookAhead of that stream's blocks, or None: no look-ahead
 
     def subset(self, members):
         """The streams of the robots ``members`` (indices into this batch)."""
@@ -107,10 +111,34 @@ class Streams:
         return self._keys[name]
 
     def normal(self, name, step, n):
-        return normal(self.keys(name), step, n)
+        return self._drawn(normal, name, step, n)
 
     def uniform(self, name, step, n):
-        return uniform(self.keys(name), step, n)
+        return self._drawn(uniform, name, step, n)
+
+    def _drawn(self, kind, name, step, n):
+        """``kind(keys, step, n)`` (:func:`normal` or :func:`uniform`) of stream ``name``: (B, n), a new array."""
+        key = (kind, name, int(n))
+        if key not in self._ahead:
+            keys = self.keys(name)
+            ahead = _ahead((2 if kind is normal else 1) * len(keys) * int(n))
+            self._ahead[key] = _LookAhead(ahead, lambda first: _ahead_rows(kind, keys, first, ahead, int(n))) \
+                if ahead > 1 else None
+        look_ahead = self._ahead[key]
+        if look_ahead is None:
+            return kind(self.keys(name), step, n)
+        return look_ahead.rows(int(step)).copy()
+
+
+def _ahead_rows(kind, keys, first, ahead, n):
+    """(ahead, B, n): ``kind(keys, step, n)`` for the ``ahead`` steps from ``first``, in one pass
+    (the same operations on the same counters as :func:`uniform` and :func:`normal`)."""
+    width = 2 * n if kind is normal else n
+    steps = np.arange(first, first + ahead, dtype=np.uint64)[:, None, None]
+    u = _uniform_bits(keys.reshape(1, -1, 1), steps * np.uint64(width) + np.arange(width, dtype=np.uint64))
+    if kind is uniform:
+        return u
+    return np.sqrt(-2.0 * np.log(u[..., :n])) * np.cos(2.0 * np.pi * u[..., n:])
 
 
 #: numbers drawn per look-ahead block: small batches draw this many steps' noise in one pass
