@@ -7,7 +7,8 @@ Install the peer with ``pip install -e '.[bench]'``, then run from the repositor
 Both simulators step the same world (``bench_room``: the ir-sim benchmark's 5 m x 5 m room with
 30 obstacles) at the same 32 ms control step with the same 180-beam, 360-degree, 1.5 m lidar.
 navbench also computes the 8 IR and 3 ground sensors and the coverage grid, and runs Braitenberg
-control; ir-sim drives its robots on fixed small circles. Ratios compare figures of this run only.
+control; ir-sim drives its robots on fixed small circles. Ratios compare figures of this run only:
+each is the median over rounds of the ratio of figures measured seconds apart.
 
 * scenario 1: navbench with one robot against ir-sim with one robot (steps/s);
 * scenario 2: navbench with 64 worlds in one batch against ir-sim's best robot-steps/s over
@@ -43,31 +44,40 @@ def _median_rates(results):
     return out
 
 
-def compare(steps=300, repeats=3, log=print):
-    """Measure both simulators in ``repeats`` alternating rounds (medians kept, so the machine's drift
-    hits both alike); returns a JSON-able dict with the two ratios."""
+def compare(steps=300, repeats=5, log=print):
+    """Measure both simulators in ``repeats`` rounds; returns a JSON-able dict with the two ratios.
+
+    Each round times ir-sim with one robot right before navbench with one, then ir-sim with 5 and
+    10 robots right before navbench with 64 worlds, so each ratio compares figures a few seconds
+    apart; a ratio is the median of its rounds' ratios (the machine's drift between rounds cancels).
+    The rates reported are the medians over rounds.
+    """
     tune_allocator()
     world = scenario("bench_room")
-    samples = {}
+    samples, pairs = {}, {"scenario_1": [], "scenario_2": []}
     for _ in range(repeats):
-        for n in IRSIM_ROBOTS:
-            samples.setdefault(n, []).append(irsim_peer.measure(world, n_robots=n, steps=max(20, steps // n),
-                                                                repeats=1))
-        for name, n in (("lidar_1", 5 * steps), ("lidar_64", steps)):
+        for robots, name, n, ratio in (((1,), "lidar_1", 5 * steps, "scenario_1"),
+                                       ((5, 10), "lidar_64", steps, "scenario_2")):
+            for k in robots:
+                samples.setdefault(k, []).append(irsim_peer.measure(world, n_robots=k, steps=max(20, steps // k),
+                                                                    repeats=1))
             samples.setdefault(name, []).append(bench.scenario_result(name, n, repeats=1))
+        ours = samples["lidar_1"][-1]["steps_per_s"], samples["lidar_64"][-1]["robot_steps_per_s"]
+        pairs["scenario_1"].append(ours[0] / samples[1][-1]["steps_per_s"])
+        pairs["scenario_2"].append(ours[1] / max(samples[k][-1]["robot_steps_per_s"] for k in IRSIM_ROBOTS))
     irsim = {n: _median_rates(samples[n]) for n in IRSIM_ROBOTS}
     ours = {name: _median_rates(samples[name]) for name in ("lidar_1", "lidar_64")}
     for key, r in [*irsim.items(), *ours.items()]:
         log(f"{'ir-sim' if isinstance(key, int) else 'navbench'} {key}: {r['steps_per_s']:9.1f} steps/s, "
             f"{r['robot_steps_per_s']:9.1f} robot-steps/s")
-    best = max(r["robot_steps_per_s"] for r in irsim.values())
     return {
         "machine": bench.machine(),
         "irsim": {str(n): r for n, r in irsim.items()},
         "navbench": ours,
+        "rounds": pairs,
         "ratios": {
-            "scenario_1_steps_per_s_over_irsim_1_robot": ours["lidar_1"]["steps_per_s"] / irsim[1]["steps_per_s"],
-            "scenario_2_robot_steps_per_s_over_irsim_best": ours["lidar_64"]["robot_steps_per_s"] / best,
+            "scenario_1_steps_per_s_over_irsim_1_robot": statistics.median(pairs["scenario_1"]),
+            "scenario_2_robot_steps_per_s_over_irsim_best": statistics.median(pairs["scenario_2"]),
         },
     }
 
@@ -76,7 +86,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--steps", type=int, default=300, help="control steps per timed run (default 300)")
-    parser.add_argument("--repeats", type=int, default=3, help="timed repeats, median kept (default 3)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed rounds, median kept (default 5)")
     args = parser.parse_args(argv)
     out = compare(args.steps, args.repeats, log=(lambda *a: None) if args.json else print)
     if args.json:
