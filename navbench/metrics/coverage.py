@@ -169,11 +169,7 @@ class CoverageGrid:
             cells, k = self._masked_cells(rows, a, b, i0, width)
         new = self.state[cells] == UNCOVERED  # (the window's cells are; the masked ones may be covered)
         self.state[cells[new]] = COVERED
-        added = np.bincount(k[new], minlength=len(idx))
-        if every:
-            self.count += added
-        else:
-            self.count[idx] += added
+        self.count[slice(None) if every else idx] += np.bincount(k[new], minlength=len(idx))
 
     def _rows_of(self, idx):
         """(origins (K, 2) m, shapes (K, 2) ny nx, shapes reversed (K, 2) nx ny, offsets (K,)) of
@@ -231,10 +227,8 @@ class CoverageGrid:
         k = pos // (width * width)
         rem = pos - k * (width * width)
         j = rem // width
-        cx = org[:, 0][k] + (i0[:, 0][k] + (rem - j * width)) * self.res  # cell centres, as _swept computes them
-        cy = org[:, 1][k] + (i0[:, 1][k] + j) * self.res
-        dx, dy = point_segment_offset(cx, cy, a[:, 0][k], a[:, 1][k], b[:, 0][k], b[:, 1][k])
-        hit = _inside(dx, dy, self.radius)
+        hit = self._swept(org.take(k, axis=0), a.take(k, axis=0), b.take(k, axis=0),
+                          i0[:, 0][k] + (rem - j * width), i0[:, 1][k] + j)
         return flat[pos[hit]], k[hit]
 
     def _masked_cells(self, rows, a, b, i0, width):
@@ -246,8 +240,8 @@ class CoverageGrid:
         iy = i0[:, 1, None, None] + offs[:, None]  # (K, W, 1)
         ny = shapes[:, 0][:, None, None]
         nx = shapes[:, 1][:, None, None]
-        hit = np.zeros((len(offsets), width, width), dtype=bool)
-        hit.flat[self._swept(org, a, b, ix, iy)] = True
+        per_robot = np.s_[:, None, None]  # each robot's terms against its (W, W) window
+        hit = self._swept(org[per_robot], a[per_robot], b[per_robot], ix, iy)
         # bounds are tested on the (K, 1, W) and (K, W, 1) factors, before they broadcast to (K, W, W)
         hit &= ((ix >= 0) & (ix < nx)) & ((iy >= 0) & (iy < ny))
         row = offsets[:, None, None] + np.minimum(np.maximum(iy, 0), ny - 1) * nx
@@ -256,13 +250,13 @@ class CoverageGrid:
         return flat[hit], k
 
     def _swept(self, org, a, b, ix, iy):
-        """Flat indices into (K, W, W) of the cells (iy, ix) whose centre the capsules a-b cover
-        (``org`` (K, 2): the robots' grid origins)."""
-        cx = org[:, 0, None, None] + ix * self.res
-        cy = org[:, 1, None, None] + iy * self.res
-        dx, dy = point_segment_offset(cx, cy, a[:, 0, None, None], a[:, 1, None, None],
-                                      b[:, 0, None, None], b[:, 1, None, None])
-        return _inside(dx, dy, self.radius).ravel().nonzero()[0]
+        """(bool, their broadcast shape) whether the capsules a-b cover the centres of the cells
+        (iy, ix): ``org``, ``a`` and ``b`` (..., 2) m, the grid origins and the capsules' ends,
+        broadcasting with the integer cell indices ``ix`` and ``iy``."""
+        cx = org[..., 0] + ix * self.res
+        cy = org[..., 1] + iy * self.res
+        dx, dy = point_segment_offset(cx, cy, a[..., 0], a[..., 1], b[..., 0], b[..., 1])
+        return _inside(dx, dy, self.radius)
 
     def world_grid(self, b):
         """(coverable, covered) (ny, nx) masks of world ``b``."""

@@ -41,7 +41,13 @@ def _mix(z):
 def uniform(keys, step, n):
     """(B, n) uniforms in (0, 1) for streams ``keys`` (B,) uint64 at ``step``."""
     keys = np.asarray(keys, dtype=np.uint64).reshape(-1, 1)
-    return _uniform_bits(keys, np.uint64(step) * np.uint64(n) + np.arange(n, dtype=np.uint64))
+    return _uniform_bits(keys, _counters(step, n))
+
+
+def _counters(step, n):
+    """The counters of the ``n`` numbers a stream draws at ``step`` (int, or uint64 steps (S, 1, 1)):
+    (n,) or (S, 1, n) uint64."""
+    return np.uint64(step) * np.uint64(n) + np.arange(n, dtype=np.uint64)
 
 
 def _uniform_bits(keys, counter):
@@ -133,12 +139,9 @@ class Streams:
 def _ahead_rows(kind, keys, first, ahead, n):
     """(ahead, B, n): ``kind(keys, step, n)`` for the ``ahead`` steps from ``first``, in one pass
     (the same operations on the same counters as :func:`uniform` and :func:`normal`)."""
-    width = 2 * n if kind is normal else n
     steps = np.arange(first, first + ahead, dtype=np.uint64)[:, None, None]
-    u = _uniform_bits(keys.reshape(1, -1, 1), steps * np.uint64(width) + np.arange(width, dtype=np.uint64))
-    if kind is uniform:
-        return u
-    return np.sqrt(-2.0 * np.log(u[..., :n])) * np.cos(2.0 * np.pi * u[..., n:])
+    u = _uniform_bits(keys.reshape(1, -1, 1), _counters(steps, 2 * n if kind is normal else n))
+    return u if kind is uniform else _box_muller(u[..., :n], u[..., n:])
 
 
 #: numbers drawn per look-ahead block: small batches draw this many steps' noise in one pass

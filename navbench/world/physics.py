@@ -158,20 +158,14 @@ class BatchPhysics:
                 return self._step_one(left, right)
         wheels = np.minimum(np.maximum(np.asarray(wheels, dtype=float), -MAX_WHEEL_SPEED), MAX_WHEEL_SPEED)
         v, w = wheel_to_body(wheels[:, 0], wheels[:, 1])
-        every = active is None  # every world: whole arrays, no index copies
-        idx = self._every if every else np.flatnonzero(active)
+        idx = self._every if active is None else np.flatnonzero(active)
         if len(idx) == 0:
             return wheels
-        if every:
-            vx, vy, yaw_rate = self._control_velocities(v, w, self.poses[:, 2])
-        else:
-            vx, vy, yaw_rate = self._control_velocities(v[idx], w[idx], self.poses[idx, 2])
+        rows = slice(None) if active is None else idx  # every world: views of whole arrays, no index copies
+        vx, vy, yaw_rate = self._control_velocities(v[rows], w[rows], self.poses[rows, 2])
         poses, free, near = self._advance(idx.tolist(), vx.tolist(), vy.tolist(), yaw_rate.tolist())
         poses = np.fromiter(poses, dtype=float, count=len(poses)).reshape(-1, 3)  # the fastest list to array
-        if every:
-            self.poses[:], self._free[:], self.contact[:] = poses, free, False
-        else:
-            self.poses[idx], self._free[idx], self.contact[idx] = poses, free, False
+        self.poses[rows], self._free[rows], self.contact[rows] = poses, free, False
         for b in idx[np.array(near, dtype=bool)].tolist():
             self.contact[b] = self.spaces[b].in_contact()
         return wheels
