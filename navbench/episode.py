@@ -250,6 +250,7 @@ def _run_simulation(items, sim, dt, hooks=None):
     n_active, next_end = n, int(steps.min())  # robots still running; the first step at which one ends
     whole = len(groups) == 1 and _is_whole(next(iter(groups.values()))[1], n)  # one controller drives all
     checked = {}  # each controller's last checked output signature (type, shape)
+    live = dict.fromkeys(groups, True)  # groups with a running member (the others no longer act)
     hooks = hooks or {}
     for hook in hooks.values():
         hook.begin(sim.config)
@@ -259,6 +260,8 @@ def _run_simulation(items, sim, dt, hooks=None):
     while n_active:
         wheels = None
         for key, (controller, members) in groups.items():
+            if not live[key]:  # every member has ended: its rows stay still (wheels 0, not moved)
+                continue
             w, f = controller.act(_subset(obs, members))
             signature = (type(w), getattr(w, "shape", None))
             if checked.get(key) != signature or signature[1] is None:  # once per output shape (lists: each step)
@@ -304,6 +307,7 @@ def _run_simulation(items, sim, dt, hooks=None):
             active &= ~ending
             n_active = int(active.sum())
             next_end = int(steps[active].min()) if n_active else k
+            live = {key: bool(active[members].any()) for key, (_, members) in groups.items()}
     wall = time.perf_counter() - start_wall
     shortest = [_shortest(ep.world, ep.goal_tolerance) if it[3] == "goal" else math.nan
                 for ep, it in zip(episodes, items)]

@@ -99,3 +99,25 @@ def test_no_controller_can_change_a_metric_or_a_mates_input(cls, n, mates):
     honest = run_episode(Episode("constant", scenario("empty_room"), duration=DURATION,
                                  params={"left": 2.0, "right": 2.0})).metrics["path_length_m"]
     assert lengths == pytest.approx([honest] * len(lengths), abs=1e-12)  # the paths driven, not the ones written
+
+
+class Counter(Controller):
+    """Drives straight and counts the steps it is asked to act."""
+
+    name = "counter"
+
+    def act(self, obs):
+        Counter.calls += 1
+        return np.full((len(obs["pose"]), 2), 2.0), no_failure(obs)
+
+
+def test_a_controller_whose_runs_have_all_ended_stops_acting():
+    Counter.calls = 0
+    world = scenario("empty_room")
+    short = [Episode(f"{__name__}:Counter", world, duration=DURATION, seed=s) for s in range(2)]
+    long = Episode("constant", world, duration=4 * DURATION, params={"left": 2.0, "right": 2.0})
+    results = run_episodes(short + [long])
+    assert Counter.calls == round(DURATION / 0.032)  # not the batch's 4x as many steps
+    assert results[2].metrics["sim_time_s"] == pytest.approx(4 * DURATION, abs=0.032)
+    alone = run_episode(Episode(f"{__name__}:Counter", world, duration=DURATION, seed=0)).metrics
+    assert results[0].metrics["path_length_m"] == alone["path_length_m"]
