@@ -209,3 +209,30 @@ def test_a_centre_exactly_on_a_wall_is_pushed_back_to_the_side_it_came_from():
     phys._resolve(np.array([0]), np.array([[0.5, 0.04]]))
     assert phys.poses[0, :2] == pytest.approx((0.5, BODY_RADIUS), abs=1e-8)
     assert phys.contact[0] and phys.clear[0]
+
+
+def _free_drive_twin(pose, vel, target, n, dt_sub, max_dv, max_dw):
+    """The free drive one sub-step at a time, every clamp applied every sub-step (free_drive's twin)."""
+    max_dv2 = max_dv * max_dv
+    for _ in range(n):
+        dv = target - vel
+        norm2 = dv[:, 0] * dv[:, 0] + dv[:, 1] * dv[:, 1]
+        over = norm2 > max_dv2
+        dv[over, :2] *= (max_dv / np.sqrt(norm2[over]))[:, None]
+        np.clip(dv[:, 2], -max_dw, max_dw, out=dv[:, 2])
+        pose = pose + vel * dt_sub
+        vel = vel + dv
+    return pose, vel
+
+
+@pytest.mark.parametrize("n", [1, 3, 8])
+def test_free_drive_is_its_sub_step_by_sub_step_twin_bit_for_bit(n):
+    from navbench.world.kinematic import free_drive
+
+    rng = np.random.default_rng(n)
+    for scale in (1e-3, 0.02, 0.2, 3.0):  # from no clamp at all to clamps in every sub-step
+        pose, vel = rng.normal(size=(40, 3)), rng.normal(scale=scale, size=(40, 3))
+        target = vel + rng.normal(scale=scale, size=(40, 3)) * (rng.random((40, 1)) < 0.5)
+        fast = free_drive(pose, vel.copy(), target, n, 0.004, 0.025, 0.3)
+        slow = _free_drive_twin(pose, vel.copy(), target, n, 0.004, 0.025, 0.3)
+        assert all(np.array_equal(a, b) for a, b in zip(fast, slow))

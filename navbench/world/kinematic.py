@@ -66,18 +66,34 @@ def free_drive(pose, vel, target, n, dt_sub, max_dv, max_dw):
     """``n`` contact-free sub-steps of ``dt_sub`` s: poses (K, 3) m, m, rad with velocities (K, 3)
     m/s, m/s, rad/s driven towards ``target`` (K, 3) by at most ``max_dv`` m/s (a vector clamp)
     and ``max_dw`` rad/s per sub-step, as pymunk's force-limited joints drive a free body.
-    Returns the new (pose, vel)."""
+    Returns the new (pose, vel).
+
+    Once a sub-step clamps no robot, every velocity is within rounding of its target, so no later
+    sub-step can clamp one: the clamps are then skipped (the same values). The poses advance by one
+    sequential sum (``np.add.accumulate``) of each sub-step's move, in Chipmunk's order (the pose
+    moves with the velocity of the last solve, then the solver runs): the bits of one addition per
+    sub-step (twin-tested)."""
+    moves = np.empty((n + 1,) + np.shape(pose))  # the pose, then each sub-step's velocity
+    moves[0] = pose
     max_dv2 = max_dv * max_dv
-    for _ in range(n):
+    clamping = True
+    for i in range(n):
+        moves[i + 1] = vel
         dv = target - vel
-        norm2 = dv[:, 0] * dv[:, 0] + dv[:, 1] * dv[:, 1]
-        over = norm2 > max_dv2
-        if over.any():
-            dv[over, :2] *= (max_dv / np.sqrt(norm2[over]))[:, None]
-        np.clip(dv[:, 2], -max_dw, max_dw, out=dv[:, 2])
-        pose = pose + vel * dt_sub  # Chipmunk moves with the velocity of the last solve, then solves
+        if clamping:
+            norm2 = dv[:, 0] * dv[:, 0] + dv[:, 1] * dv[:, 1]
+            over = norm2 > max_dv2
+            turn = dv[:, 2]
+            steep = np.count_nonzero((turn > max_dw) | (turn < -max_dw))
+            if np.count_nonzero(over):
+                dv[over, :2] *= (max_dv / np.sqrt(norm2[over]))[:, None]
+            elif not steep:
+                clamping = False
+            if steep:
+                np.minimum(np.maximum(turn, -max_dw, out=turn), max_dw, out=turn)
         vel = vel + dv
-    return pose, vel
+    np.multiply(moves[1:], dt_sub, out=moves[1:])
+    return np.add.accumulate(moves, axis=0)[-1], vel
 
 
 def free_drive_one(pose, vel, target, n, dt_sub, max_dv, max_dw):
