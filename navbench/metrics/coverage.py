@@ -354,14 +354,21 @@ class CoverageGrid:
             corners.append((ty * TILE_ROWS, tx * 64 * TILE_WORDS))
         row, first, last = (np.concatenate(v) for v in zip(*pieces))
         counts = np.array(counts)
-        r0, c0 = np.repeat(np.array(corners, dtype=np.int64).reshape(-1, 2), counts, axis=0).T
+        r0, c0 = (np.repeat(v, counts) for v in np.array(corners, dtype=np.int64).reshape(-1, 2).T)
         key = np.repeat(np.arange(len(tiles)), counts) * TILE_ROWS + (row - r0)  # (tile, row in it), sorted
-        words = np.arange(TILE_WORDS) * 64 + c0[:, None]  # each run's four words of the tile row
-        masks = _run_bits(first[:, None] - words, last[:, None] + 1 - words)  # (S, TILE_WORDS)
         bits = np.zeros((len(tiles) * TILE_ROWS, TILE_WORDS), dtype=np.uint64)
         if len(key):
-            at = np.flatnonzero(np.diff(key, prepend=-1))  # a row's runs are disjoint: OR them
-            bits[key[at]] = np.bitwise_or.reduceat(masks, at, axis=0)
+            # runs along the long axis, (TILE_WORDS, S): NumPy's loops over a 4-long axis cost per row
+            later = np.flatnonzero(key[1:] == key[:-1]) + 1  # runs after another of their row
+            first[later] = np.maximum(first[later], last[later - 1] + 1)  # disjoint (two share a sample only
+            words = (np.arange(TILE_WORDS) * 64)[:, None] + c0  # where an edge meets a row at a sample centre)
+            masks = _run_bits(first - words, last + 1 - words)
+            # a row's disjoint runs: their XOR is their OR, the XOR of a running XOR's ends
+            ends = np.flatnonzero(np.diff(key, append=key[-1] + 1))  # each row's last run
+            total = np.bitwise_xor.accumulate(masks, axis=1)
+            rows_bits = total[:, ends]
+            rows_bits[:, 1:] ^= total[:, ends[:-1]]
+            bits[key[ends]] = rows_bits.T
         self.pool[slots] = bits.reshape(len(tiles), _TILE)
         self._tile_of[tiles] = slots
         self._pool_used = need
