@@ -342,7 +342,6 @@ class CoverageGrid:
             grown = np.zeros((max(need, 2 * len(self.pool), 16), _TILE), dtype=np.uint64)
             grown[: self._pool_used] = self.pool[: self._pool_used]
             self.pool = grown
-        slots = self._pool_used + np.arange(len(tiles))
         worlds = np.searchsorted(self._tile_offsets, tiles, side="right") - 1
         pieces, counts, corners = [], [], []  # each tile's coverable runs: slices of its world's
         for t, b in zip(tiles.tolist(), worlds.tolist()):
@@ -356,7 +355,9 @@ class CoverageGrid:
         counts = np.array(counts)
         r0, c0 = (np.repeat(v, counts) for v in np.array(corners, dtype=np.int64).reshape(-1, 2).T)
         key = np.repeat(np.arange(len(tiles)), counts) * TILE_ROWS + (row - r0)  # (tile, row in it), sorted
-        bits = np.zeros((len(tiles) * TILE_ROWS, TILE_WORDS), dtype=np.uint64)
+        inside = np.flatnonzero((first < c0 + 64 * TILE_WORDS) & (last >= c0))  # the runs that reach the tile
+        key, first, last, c0 = key[inside], first[inside], last[inside], c0[inside]
+        bits = np.zeros(len(tiles) * _TILE, dtype=np.uint64)  # the tiles' words, tile by tile
         if len(key):
             # runs along the long axis, (TILE_WORDS, S): NumPy's loops over a 4-long axis cost per row
             later = np.flatnonzero(key[1:] == key[:-1]) + 1  # runs after another of their row
@@ -366,10 +367,11 @@ class CoverageGrid:
             # a row's disjoint runs: their XOR is their OR, the XOR of a running XOR's ends
             ends = np.flatnonzero(np.diff(key, append=key[-1] + 1))  # each row's last run
             total = np.bitwise_xor.accumulate(masks, axis=1)
-            rows_bits = total[:, ends]
-            rows_bits[:, 1:] ^= total[:, ends[:-1]]
-            bits[key[ends]] = rows_bits.T
-        self.pool[slots] = bits.reshape(len(tiles), _TILE)
+            row_bits = total.take(ends, axis=1)
+            row_bits[:, 1:] ^= total.take(ends[:-1], axis=1)
+            bits[key.take(ends) * TILE_WORDS + np.arange(TILE_WORDS)[:, None]] = row_bits
+        self.pool[self._pool_used:need] = bits.reshape(len(tiles), _TILE)
+        slots = self._pool_used + np.arange(len(tiles))
         self._tile_of[tiles] = slots
         self._pool_used = need
 
