@@ -310,30 +310,33 @@ class CoverageGrid:
             return np.zeros((n, k), dtype=np.int64)
         cell = np.repeat(np.arange(k * w), words_per_cell)  # each touched word's (robot, row), robot by robot
         word = np.repeat(first - (np.cumsum(words_per_cell) - words_per_cell), words_per_cell) + np.arange(m)
-        robot = cell // w
-        row = rows.reshape(-1).take(cell, mode="clip")
-        tile = per[2].take(robot, mode="clip") + (row >> 8) * per[3].take(robot, mode="clip") + (word >> 2)
-        where = self._tile_of.take(tile, mode="clip")  # TILE_ROWS, TILE_WORDS
+        row_tile = (per[2][:, None] + (rows >> 8) * per[3][:, None]).reshape(-1)  # (K W,) each row's first tile
+        tile = row_tile.take(cell, mode="clip") + (word >> 2)  # TILE_ROWS, TILE_WORDS
+        where = self._tile_of.take(tile, mode="clip")
         if (where < 0).any():
             self._allocate(np.unique(tile[where < 0]))
             where = self._tile_of.take(tile, mode="clip")
-        pos = where * _TILE + (row & (TILE_ROWS - 1)) * TILE_WORDS + (word & (TILE_WORDS - 1))
+        row_word = ((rows & (TILE_ROWS - 1)) * TILE_WORDS).reshape(-1)  # each row's first word in its tiles
+        pos = where * _TILE + row_word.take(cell, mode="clip") + (word & (TILE_WORDS - 1))
         flat = self.pool.reshape(-1)
         old = flat.take(pos, mode="clip")
         live = np.flatnonzero(old)  # words with uncovered coverable samples left
         if len(live) < m:
-            cell, word, robot, pos, old = cell[live], word[live], robot[live], pos[live], old[live]
+            cell, word, pos, old = cell[live], word[live], pos[live], old[live]
         base = word << 6
-        ends = [v.take(cell, axis=1, mode="clip") - base for v in runs]  # (N, M) each, from each word's first bit
-        masks = _run_bits(ends[0], ends[1]) | _run_bits(ends[2], ends[3])  # (N, M): left run | right run
-        seen = masks[0]
+        ends = [np.subtract(v.take(cell, axis=1, mode="clip"), base) for v in runs]  # (N, M), from each word's bit 0
+        masks = _run_bits(ends[0], ends[1])  # (N, M): left run | right run
+        masks |= _run_bits(ends[2], ends[3])
+        seen = masks[0].copy()
         for s in range(1, n):  # each move's bits that no earlier move of the block set
             masks[s] &= ~seen
-            seen = seen | masks[s]
+            seen |= masks[s]
         flat[pos] = old & ~seen
-        key = robot + k * np.arange(n)[:, None]
-        counts = np.bincount(key.reshape(-1), weights=np.bitwise_count(masks & old).reshape(-1), minlength=n * k)
-        return counts.reshape(n, k).astype(np.int64)
+        masks &= old
+        total = np.zeros((n, len(cell) + 1), dtype=np.int64)  # running count of each move's bits, word by word
+        np.cumsum(np.bitwise_count(masks), axis=1, dtype=np.int64, out=total[:, 1:])
+        bounds = np.searchsorted(cell, np.arange(k + 1) * w)  # each robot's words are contiguous
+        return total[:, bounds[1:]] - total[:, bounds[:-1]]
 
     def _allocate(self, tiles):
         """Give the flat tile indices ``tiles`` (n,) pool tiles holding their coverable samples."""
@@ -488,59 +491,76 @@ def _crescents(a, b, shape, r, fresh):
     inv = 1.0 / np.where(dy == 0.0, 1e-300, dy)  # as capsule_rows
     reach = np.abs(inv) * (r * dx / np.where(length == 0.0, 1.0, length))
     full = (n, k, w)  # the terms used more than once, as whole arrays; the others broadcast
-
-    def spread(term):
-        return np.repeat(np.broadcast_to(term, (n, k, 1)).reshape(-1), w).reshape(full)
-
-    ax, dx, dy, reach, half_t = spread(ax), spread(dx), spread(dy), spread(reach), spread(np.abs(r * inv))
+    ax_, dx_, dy_, reach_, half_t, e, ei, t_hi, t, root = _scratch(full, 10)
+    for out, term in ((ax_, ax), (dx_, dx), (dy_, dy), (reach_, reach), (half_t, np.abs(r * inv))):
+        np.copyto(out, term)
+    ax, dx, dy, reach = ax_, dx_, dy_, reach_
     zero, one, off = _constants(full)
     off_capsule = (rows < j0) | (rows > j1)
-    e = rows - ay  # (N, K, W)
-    ei = e * inv
-    t_hi = np.minimum(ei + half_t, one)
+    np.subtract(rows, ay, out=e)  # (N, K, W)
+    np.multiply(e, inv, out=ei)
+    np.minimum(np.add(ei, half_t, out=t_hi), one, out=t_hi)
     t_lo = np.maximum(np.subtract(ei, half_t, out=half_t), zero, out=half_t)
     off_capsule |= t_lo > t_hi
-    c_first = _capsule_end(e, ei - reach, t_lo, t_hi, dx, dy, r, zero, -1.0)  # capsule_rows' lo
-    c_end = _capsule_end(e, np.add(ei, reach, out=ei), t_lo, t_hi, dx, dy, r, zero, 1.0)  # its hi
+    c_first = _capsule_end(e, np.subtract(ei, reach, out=t), t_lo, t_hi, dx, dy, r, zero, root, -1.0)  # its lo
+    c_end = _capsule_end(e, np.add(ei, reach, out=ei), t_lo, t_hi, dx, dy, r, zero, root, 1.0)  # its hi
     np.maximum(np.ceil(np.add(c_first, ax, out=c_first), out=c_first), zero, out=c_first)
     c_first[off_capsule] = _EMPTY  # past every grid
     np.floor(np.add(c_end, ax, out=c_end), out=c_end)
-    c_end = np.maximum(np.minimum(c_end + 1.0, shape[:, 1:2]), zero)  # last sample + 1 (off it, hi may be -1e300)
-    q = np.subtract(r * r, np.multiply(e, e, out=e), out=e)
-    half = np.sqrt(np.maximum(q, zero, out=t_lo), out=t_lo)
+    c_end += 1.0
+    np.maximum(np.minimum(c_end, shape[:, 1:2], out=c_end), zero, out=c_end)  # last sample + 1 (off it, hi
+    q = np.subtract(r * r, np.multiply(e, e, out=e), out=e)  # may be -1e300)
+    half = np.sqrt(np.maximum(q, zero, out=reach), out=reach)
     gone = np.maximum(np.multiply(np.minimum(q, zero, out=q), 1e30, out=q), off, out=q)  # 0 on the disc's rows,
-    d_first = np.ceil(ax - half)  # -2^40 off them (|q| >= 1e-13 there): an empty run left of every grid
-    d_first += gone
+    d_first = np.ceil(np.subtract(ax, half, out=t_hi), out=t_hi)  # -2^40 off them (|q| >= 1e-13 there): an
+    d_first += gone  # empty run left of every grid
     d_end = np.floor(np.add(ax, half, out=half), out=half)
     d_end += gone
     d_end += 1.0
     if fresh is not None:
         d_first[0, fresh] = d_end[0, fresh] = -_EMPTY
     left_end, right_first = np.minimum(c_end, d_first, out=d_first), np.maximum(c_first, d_end, out=d_end)
-    n_left = np.maximum(np.subtract(left_end, c_first, out=t_hi), zero, out=t_hi)
-    n_right = np.maximum(c_end - right_first, zero)
+    n_left = np.maximum(np.subtract(left_end, c_first, out=gone), zero, out=gone)
+    n_right = np.maximum(np.subtract(c_end, right_first, out=dy), zero, out=dy)
     lengths = n_left + n_right
     left, right = np.minimum(n_left, one, out=n_left), np.minimum(n_right, one, out=n_right)  # 1: the run has samples
-    none = np.multiply(np.subtract(one, np.minimum(lengths, one), out=ax), _EMPTY, out=ax)  # no samples: no window
-    span_first = right_first - left * (right_first - c_first)  # the first sample of the runs of a move and row
+    none = np.multiply(np.subtract(one, np.minimum(lengths, one, out=ax), out=ax), _EMPTY, out=ax)  # no samples: no window
+    span_first = np.multiply(np.subtract(right_first, c_first, out=dx), left, out=dx)
+    np.subtract(right_first, span_first, out=span_first)  # the first sample of the runs of a move and row
     span_first += none
-    span_end = left_end + right * (c_end - left_end)
+    span_end = np.multiply(np.subtract(c_end, left_end, out=left), right, out=left)
+    span_end += left_end
     span_end -= none
     window = np.stack([span_first.min(axis=0), span_end.max(axis=0) - 1.0]).reshape(2, -1)
-    window = np.floor(window / 64.0).astype(np.int64)  # (first, last) word of each row's runs over the N moves
+    window = np.floor(window * (1.0 / 64.0)).astype(np.int64)  # (first, last) word of each row's runs over the N moves
     runs = tuple(v.reshape(n, k * w).astype(np.int64) for v in (c_first, left_end, right_first, c_end))
     return rows.astype(np.int64), runs, lengths, window
 
 
-def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, side):
+def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
     """(N, K, W) :func:`capsule_rows`' ``hi`` (``side`` 1) or ``lo`` (-1) from its unclipped ``t``
-    (overwritten), by the same float operations."""
+    (overwritten and returned; ``root``: scratch), by the same float operations."""
     np.minimum(np.maximum(t, t_lo, out=t), t_hi, out=t)
-    root = np.multiply(t, dy)
+    np.multiply(t, dy, out=root)
     np.sqrt(np.maximum(np.subtract(r * r, np.square(np.subtract(e, root, out=root), out=root), out=root), zero,
                        out=root), out=root)
     t *= dx
     return np.add(t, root, out=t) if side > 0 else np.subtract(t, root, out=t)
+
+
+_SCRATCH = [np.zeros(0)]
+_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (10 of them: 5 MB at most)
+
+
+def _scratch(shape, count):
+    """``count`` float64 scratch arrays of ``shape``: views of one kept buffer (reused, so no fresh pages
+    a call), valid until the next call; fresh arrays for shapes past :data:`_SCRATCH_MAX` elements."""
+    size = math.prod(shape)
+    if size > _SCRATCH_MAX:  # a long jump's rows: not kept
+        return [np.empty(shape) for _ in range(count)]
+    if _SCRATCH[0].size < size * count:
+        _SCRATCH[0] = np.empty(min(max(size, 2 * _SCRATCH[0].size // count), _SCRATCH_MAX) * count)
+    return [_SCRATCH[0][i * size:(i + 1) * size].reshape(shape) for i in range(count)]
 
 
 _CONSTANTS = [np.zeros((3, 0))]
