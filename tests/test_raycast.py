@@ -328,23 +328,6 @@ def test_cast_rays_batch_matches_dense_for_ir_rays(poses):
         np.testing.assert_allclose(got[b], ref, rtol=0, atol=KERNEL_TOL, err_msg=NAMES[b])
 
 
-@settings(max_examples=60, deadline=None)
-@given(poses=st.tuples(*(near_wall_pose(w) for w in WORLDS)).map(np.array))
-def test_ir_rays_cast_against_the_primitives_within_reach_get_the_ranges_of_every_candidate(poses):
-    """cast_rays_batch drops the grid's candidates beyond a robot's reach: the same ranges to the bit."""
-    origins, angles = sensors.ir_rays(poses)
-    centres = np.vstack([poses[:, :2], poses[:, :2] + 0.03])  # each pose and one off it
-    origins, angles = np.vstack([origins, origins + 0.03]), np.vstack([angles, angles])
-    worlds = np.r_[np.arange(len(WORLDS)), np.arange(len(WORLDS))]
-    pruned = raycast.cast_rays_batch(GEOMETRY, centres, origins, angles, epuck.IR_MAX_RANGE, worlds,
-                                     sensors.IR_REACH)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(raycast, "REACH_SLACK", np.inf)  # every candidate cast
-        every = raycast.cast_rays_batch(GEOMETRY, centres, origins, angles, epuck.IR_MAX_RANGE, worlds,
-                                        sensors.IR_REACH)
-    assert pruned.tobytes() == every.tobytes()
-
-
 # -- 7. batch independence ---------------------------------------------------
 @settings(max_examples=40, deadline=None)
 @given(origins=all_world_origins(), headings=headings_st, k=st.integers(0, len(WORLDS) - 1), **fan_params)

@@ -380,37 +380,17 @@ def cast_rays_batch(geometry, centres, origins, angles, max_range, worlds=None, 
     oy = origins[..., 1].ravel()
     ray_offsets = np.arange(n_rays)
     segs, circs = geometry.candidates(centres, worlds, reach)
-    for (owner, idx), prims, kernel, gap in (
-        (segs, geometry.segments, ray_segment_distance, _segment_gaps),
-        (circs, geometry.circles, ray_circle_distance, _circle_gaps),
+    for (owner, idx), prims, kernel in (
+        (segs, geometry.segments, ray_segment_distance),
+        (circs, geometry.circles, ray_circle_distance),
     ):
         if len(idx) == 0:
             continue
-        prim = prims.take(idx, axis=0)  # take: a faster row gather than prims[idx]
-        near = gap(centres.take(owner, axis=0), prim) <= reach + REACH_SLACK
-        if not near.all():  # the grid's cell lists hold about 5x the primitives within reach of a robot
-            owner, prim = owner[near], prim[near]
         ray = (owner[:, None] * n_rays + ray_offsets).ravel()
-        prim = np.repeat(prim, n_rays, axis=0)
+        prim = np.repeat(prims.take(idx, axis=0), n_rays, axis=0)  # take: a faster row gather than prims[idx]
         t = kernel(ox[ray], oy[ray], dirs_x[ray], dirs_y[ray], *prim.T)
         np.minimum.at(out, ray, t)
     return out.reshape(n_robots, n_rays)
-
-
-#: m, how much farther than the reach a primitive :func:`cast_rays_batch` casts against may be from the
-#: robot's centre: a primitive beyond it can only be hit beyond the range (float error included), where a
-#: hit changes no range, so the ranges are those of casting against every candidate (twin-tested)
-REACH_SLACK = 1e-3
-
-
-def _segment_gaps(points, segments):
-    """(K,) distance (m) from ``points`` (K, 2) to ``segments`` (K, 4), row by row."""
-    return point_segment_distance(points[:, 0], points[:, 1], *segments.T)
-
-
-def _circle_gaps(points, circles):
-    """(K,) distance (m) from ``points`` (K, 2) to the edges of ``circles`` (K, 3) (negative inside)."""
-    return np.hypot(circles[:, 0] - points[:, 0], circles[:, 1] - points[:, 1]) - circles[:, 2]
 
 
 def cast_lone(geometry, segs, circs, origins, angles, max_range):
