@@ -201,6 +201,31 @@ def test_a_100_m_room_allocates_only_the_tiles_it_visits():
     assert grid.total[0] * RESOLUTION**2 == pytest.approx(99.96**2, rel=1e-4)
 
 
+def test_tiles_hold_exactly_the_coverable_runs_of_their_rows():
+    """The tile fill against the runs rasterised densely: up to 6 runs a row, across tile columns and rows,
+    touching (two runs sharing a sample, where an edge meets a row at a sample centre) or not."""
+    grid = CoverageGrid([World(walls=[arena_walls(0.7, 0.45)], start=(0.35, 0.2, 0.0))], standoff=0.0)
+    ny, nx = grid.shapes[0].tolist()
+    rng = np.random.default_rng(1000)
+    rows, first, last = [], [], []
+    for j in range(ny):
+        ends = np.sort(rng.integers(0, nx, 2 * int(rng.integers(0, 7))))
+        touch = rng.random(len(ends) // 2) < 0.3
+        for i in range(1, len(ends) // 2):
+            if touch[i]:
+                ends[2 * i] = ends[2 * i - 1]
+        rows += [j] * (len(ends) // 2)
+        first += ends[0::2].tolist()
+        last += ends[1::2].tolist()
+    grid.spans[0] = tuple(np.array(v, dtype=np.int64) for v in (rows, first, last))
+    grid._row_starts[0] = np.searchsorted(grid.spans[0][0], np.arange(ny + 1))
+    grid._allocate(np.arange(len(grid._tile_of)))
+    coverable, covered = grid.world_grid(0)
+    assert (np.diff(rows) == 0).sum() > ny and coverable.sum() > 0.2 * ny * nx
+    assert not covered.any()  # every coverable sample's bit is set
+    assert np.bitwise_count(grid.pool[:grid._pool_used]).sum() == coverable.sum()  # and no other
+
+
 def test_a_world_without_coverable_samples_has_nan_coverage():
     world = World(walls=[arena_walls(0.05, 0.05)], start=(0.025, 0.025, 0.0))
     grid = CoverageGrid([world])
