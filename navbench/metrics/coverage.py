@@ -31,6 +31,7 @@ step adds to the body's footprint) over the covered samples, minus one.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import shapely
@@ -548,19 +549,21 @@ def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
     return np.add(t, root, out=t) if side > 0 else np.subtract(t, root, out=t)
 
 
-_SCRATCH = [np.zeros(0)]
-_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (10 of them: 5 MB at most)
+_SCRATCH = threading.local()  # each thread's own buffer: grids stepped in threads do not share it
+_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (10 of them: 5 MB at most per thread)
 
 
 def _scratch(shape, count):
-    """``count`` float64 scratch arrays of ``shape``: views of one kept buffer (reused, so no fresh pages
-    a call), valid until the next call; fresh arrays for shapes past :data:`_SCRATCH_MAX` elements."""
+    """``count`` float64 scratch arrays of ``shape``: views of one kept buffer of this thread (reused, so
+    no fresh pages a call), valid until its next call; fresh arrays past :data:`_SCRATCH_MAX` elements."""
     size = math.prod(shape)
     if size > _SCRATCH_MAX:  # a long jump's rows: not kept
         return [np.empty(shape) for _ in range(count)]
-    if _SCRATCH[0].size < size * count:
-        _SCRATCH[0] = np.empty(min(max(size, 2 * _SCRATCH[0].size // count), _SCRATCH_MAX) * count)
-    return [_SCRATCH[0][i * size:(i + 1) * size].reshape(shape) for i in range(count)]
+    buffer = getattr(_SCRATCH, "buffer", None)
+    if buffer is None or buffer.size < size * count:
+        kept = 0 if buffer is None else buffer.size // count
+        buffer = _SCRATCH.buffer = np.empty(min(max(size, 2 * kept), _SCRATCH_MAX) * count)
+    return [buffer[i * size:(i + 1) * size].reshape(shape) for i in range(count)]
 
 
 _CONSTANTS = [np.zeros((3, 0))]
