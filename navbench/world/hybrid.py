@@ -63,15 +63,23 @@ class HybridPhysics(BatchPhysics):
         idx = self._every if active is None else np.flatnonzero(active)
         if len(idx) == 0:
             return wheels
-        v, w = wheel_to_body(wheels[idx, 0], wheels[idx, 1])
-        vx, vy, yaw_rate = self._control_velocities(v, w, self.poses[idx, 2])
-        free = self._free[idx]
+        rows = self._rows(idx)
+        v, w = wheel_to_body(wheels[rows, 0], wheels[rows, 1])
+        vx, vy, yaw_rate = self._control_velocities(v, w, self.poses[rows, 2])
+        free = self._free[idx]  # a copy: gliding renews the flags
+        if free.all():  # the common case: no subsets to gather
+            self._glide(idx, np.stack([vx, vy, yaw_rate], axis=1))
+            return wheels
         if np.count_nonzero(free):
             self._glide(idx[free], np.stack([vx[free], vy[free], yaw_rate[free]], axis=1))
-        if not free.all():
-            rigid = ~free
-            self._step_spaces(idx[rigid], vx[rigid], vy[rigid], yaw_rate[rigid])
+        rigid = ~free
+        self._step_spaces(idx[rigid], vx[rigid], vy[rigid], yaw_rate[rigid])
         return wheels
+
+    def _rows(self, idx):
+        """Robots ``idx`` (sorted, unique) as an index for their rows: every robot's as a slice (views
+        instead of gathered copies, the same values)."""
+        return slice(None) if len(idx) == len(self.spaces) else idx
 
     def _step_spaces(self, idx, vx, vy, w):
         """Robots ``idx`` (K,) near a solid step their Spaces towards the control velocities (K,)."""
@@ -86,12 +94,13 @@ class HybridPhysics(BatchPhysics):
 
     def _glide(self, idx, target):
         """Free robots ``idx`` (K,) glide one control step towards ``target`` (K, 3) m/s, m/s, rad/s."""
-        for b in idx[self.in_space[idx]].tolist():
+        rows = self._rows(idx)
+        for b in idx[self.in_space[rows]].tolist():
             self._leave_space(b)
-        pose, vel = free_drive(self.poses[idx], self.velocity[idx], target, self.substeps, self.dt_sub,
-                               self._max_dv, self._max_dw)
-        self.poses[idx], self.velocity[idx], self.contact[idx] = pose, vel, False
-        anchor = self._anchor_rows[idx]
+        pose, vel = free_drive(self.poses[rows], self.velocity[rows], target, self.substeps, self.dt_sub,
+                               self._max_dv, self._max_dw)  # (free_drive does not write its inputs)
+        self.poses[rows], self.velocity[rows], self.contact[rows] = pose, vel, False
+        anchor = self._anchor_rows[rows]
         room = anchor[:, 2] - np.hypot(pose[:, 0] - anchor[:, 0], pose[:, 1] - anchor[:, 1])
         for j in np.flatnonzero(room < self._free_reach).tolist():  # clearance used up: ask Chipmunk
             self._free[idx[j]] = self._query(int(idx[j]), *pose[j, :2].tolist())
