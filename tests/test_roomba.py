@@ -16,7 +16,7 @@ from tests.twins import observation
 def test_roomba_switches_modes_on_ir_and_odometry_alone():
     """The same wheel speeds step by step with obs["pose"] NaN, and within 90 s in a small cluttered room
     it passes through every behaviour: spot spiral, obstacle following, random-angle turns, bounce runs;
-    its bounce turns are drawn across the configured range (not one fixed angle)."""
+    its bounce turns are drawn across the configured range (not one fixed angle), short of a half turn."""
     world = random_world(1300, size=(2.0, 2.0), clutter=0.1)
     cls = registry.get("roomba")
     params = {"follow_min_s": 2.0, "follow_max_s": 6.0, "follow_after_bumps": 2}
@@ -39,6 +39,7 @@ def test_roomba_switches_modes_on_ir_and_odometry_alone():
     p = seen.params
     assert len(turns) >= 3 and all(p.turn_min - 0.01 <= t <= p.turn_max + 0.01 for t in turns), turns
     assert np.ptp(turns) > 0.3, turns  # random angles, not one
+    assert max(turns) < np.pi - 0.5, turns  # never a half turn back along the track just driven
 
 
 def _seconds_to_leave_corridor(params, limit_s=60.0):

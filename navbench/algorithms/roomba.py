@@ -28,6 +28,10 @@ Deviations and choices, each with its reason:
 * The patent gives the behaviours and the switching rules, not e-puck-scale values: every number
   here (spiral size, follow times, bump count, turn range) is ours, chosen on generator world seeds
   below 1,000 (5 m rooms at clutter 0.1) and listed in :class:`RoombaParams`.
+* The bounce turn is uniform in [``turn_min``, ``turn_max``] = [0.5, 2.6] rad away from the bump
+  side (the patent: a turn by a random angle; the range is ours). Turns near pi send the robot back
+  along the track it just drove, over covered floor; the old [1, pi] covered 0.607 of 20 tuning
+  rooms in an hour (median) against 0.633 with [0.5, 2.6] (docs/algorithms.md has the figures).
 * A bump is the front IR (ps0, ps1, ps6, ps7 above the threshold, as the study's vacuums), not a
   bumper switch: the e-puck has none, and a contact would push the body.
 * Obstacle following ends on a timer rather than a distance: a follower pinned in a corner keeps
@@ -70,9 +74,10 @@ class RoombaParams(VacuumParams):
                                 low_open=True)
     follow_speed: float = param(5.0, "rad/s", "ours", "wheel speed while following an obstacle", low=0.0,
                                 high=MAX_WHEEL_SPEED, low_open=True)
-    turn_min: float = param(1.0, "rad", "ours", "smallest random bounce turn, away from the bump side",
+    turn_min: float = param(0.5, "rad", "ours", "smallest random bounce turn, away from the bump side",
                             low=0.0, high=np.pi)
-    turn_max: float = param(np.pi, "rad", "ours", "largest random bounce turn", low=0.0, high=np.pi, low_open=True)
+    turn_max: float = param(2.6, "rad", "ours", "largest random bounce turn (short of pi: a half turn drives back "
+                            "along the track just driven)", low=0.0, high=np.pi, low_open=True)
     heading_tolerance: float = param(0.05, "rad", "ours", "a bounce turn ends within this of its drawn heading",
                                      low=0.0, high=np.pi, low_open=True)
     escape_after: float = param(5.0, "s", "ours", "a turn this long (the front never clear: wedged in a gap) ends "
