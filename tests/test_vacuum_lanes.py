@@ -3,11 +3,16 @@
 import numpy as np
 import pytest
 
-from navbench.episode import Episode, run_episodes
+from navbench.algorithms import registry
+from navbench.algorithms.vacuum import AROUND, LANE, SHIFT
+from navbench.episode import Episode, _sensor_config, run_episodes
 from navbench.world.epuck import BODY_RADIUS, WHEEL_RADIUS
 from navbench.world.generate import random_world
+from navbench.world.geometry import World, arena_walls
+from navbench.world.noise import Streams
 from navbench.world.scenarios import scenario
-from tests.twins import blind_twin
+from navbench.world.sim import Simulation
+from tests.twins import blind_twin, observation
 
 ONLINE = ("snake_lanes", "spiral_rect")
 
@@ -62,3 +67,29 @@ def test_lanes_and_legs_cover_new_ground_without_retracing(short_runs, name, roo
     bound = (2 * BODY_RADIUS * 5.0 * WHEEL_RADIUS * DURATION + np.pi * BODY_RADIUS**2) / area  # straight, full speed
     assert m["coverage"] >= (0.85 if room == "empty" else 0.45) * bound, (m["coverage"], bound)
     assert m["redundancy"] < (0.05 if room == "empty" else 0.6), m["redundancy"]
+
+
+def _lane_end_state(lane_driven_m):
+    """snake_lanes' state one step after its lane (along +h0, the wall far beyond by the lane ends seen) is
+    blocked by a boundary 1 cm ahead, ``lane_driven_m`` m after the lane began."""
+    world = World(walls=[arena_walls(1.0, 1.0)], start=(0.95, 0.5, 0.0), name="facing a wall")
+    controller = registry.get("snake_lanes")({})
+    with Simulation([world], seeds=[0], sensors=_sensor_config(controller, True)) as sim:
+        obs = observation(sim.observe(), sim, False)
+        controller.reset(obs, Streams([(world.hash, None, 0)]))
+        controller.state[:] = LANE
+        controller.h0[:] = obs["odometry"][:, 2]
+        controller.origin[:] = obs["odometry"][:, :2]
+        controller.extent[:] = [[np.nan, 10.0]]  # the lanes so far ended 10 m on: this is short of the wall
+        controller.lane_u0[:] = -lane_driven_m
+        controller.act(obs)
+        return int(controller.state[0])
+
+
+def test_snake_lanes_shifts_when_a_lane_is_blocked_at_its_start():
+    """A lane blocked well short of the wall goes round the obstacle, but not when it is blocked within a lane
+    width of its start: that is the boundary it just left (after going round failed), and going round again
+    followed it straight back, retracing one strip along a wall for the rest of the run (measured before the
+    fix, tuning rooms 102, 106, 107, 111 at clutter 0.1: coverage frozen at 0.06-0.19 from minute 10-25 on)."""
+    assert _lane_end_state(1.0) == AROUND
+    assert _lane_end_state(0.0) == SHIFT

@@ -58,6 +58,8 @@ tested); ``docs/algorithms.md`` has the measurements:
   following) back onto the lane's line and continues the lane. When a shift no
   longer gains ground (the far wall), a new sweep starts at right angles from
   that corner. No map, no planned return (``boustrophedon_online`` does that).
+  A lane blocked within one lane width of its start ends at the wall (a shift),
+  as going round the boundary it just left would follow it straight back.
   The lane-end test reads ps0/ps7 only: the 45-degree sensors see the wall the
   lane runs along.
 """
@@ -414,6 +416,7 @@ class SnakeLanes(_Vacuum):
         self.lane_v = np.zeros(n)  # the current lane's offset along the shift direction, m
         self.extent = np.full((n, 2), np.nan)  # furthest lane ends seen along -h0 and +h0 (u, m)
         self.hit = np.zeros((n, 2))  # (u, v) where the current boundary following began
+        self.lane_u0 = np.zeros(n)  # u where the current lane (or its continuation) began, m
         self.followed = np.zeros(n)  # m driven along the current boundary
         self.target = odo[:, 2].copy()
         self.align_steps = np.zeros(n, dtype=np.int64)
@@ -454,7 +457,9 @@ class SnakeLanes(_Vacuum):
         known = self.extent[np.arange(len(st)), side]
         short = self.d * (known - u) > 2 * p.lane_width  # NaN (no lane end seen yet): False
         end = (st == LANE) & blocked
-        wall_end = end & ~short
+        # Blocked within a lane width of the lane's start: the boundary it just left (going round would
+        # follow it straight back: a strip retraced for the rest of the run), so shift instead.
+        wall_end = end & (~short | (self.d * (u - self.lane_u0) < p.lane_width))
         self.extent[np.arange(len(st)), side] = np.where(
             wall_end, np.where(np.isnan(known), u, np.where(self.d > 0, np.fmax(known, u), np.fmin(known, u))), known)
         st = np.where(wall_end, SHIFT, np.where(end, AROUND, st))
@@ -484,6 +489,7 @@ class SnakeLanes(_Vacuum):
         st = np.where((st == PIVOT) & (error < p.heading_tolerance), self.after_turn, st)
         self.state = st
         u, v = self._frame(odo)
+        self.lane_u0 = np.where(relane | aligned, u, self.lane_u0)
         lane_heading = self.h0 + np.where(self.d > 0, 0.0, np.pi)
         steer = np.clip(-self.d * self.s * 4.0 * (v - self.lane_v), -0.5, 0.5)  # back onto the lane line
         wheels = first_of(
