@@ -52,8 +52,6 @@ def test_vacuum_clutter_medians(condition, algorithm, floor):
     assert median(summary("vacuum"), condition, algorithm) >= floor
 
 
-@pytest.mark.xfail(strict=True, reason="reference: roomba 59.8 % against random 54.7 %, above it in 9 of 12 rooms, "
-                                       "paired median difference +0.072 [-0.005, +0.085] includes 0")
 def test_vacuum_roomba_beats_random_on_the_same_worlds():
     paired = pd.read_csv(REFERENCE / "vacuum" / "paired.csv")
     row = paired[(paired.condition == "clutter 0.10") & (paired.metric == "coverage")
