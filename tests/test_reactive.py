@@ -26,24 +26,24 @@ def rates(results):
     return reached.mean(), clean.sum() / max(1, reached.sum()), np.mean([r.metrics["spl"] for r in results])
 
 
-@pytest.fixture(scope="module")
 def room_runs():
+    """{method: results} of ROOM_METHODS in the rooms, one lockstep batch."""
     worlds = [random_world(s, size=(5.0, 5.0), clutter=0.1) for s in ROOM_SEEDS]
     results = run_episodes([Episode(name, w, seed=1, duration=ROOM_LIMIT, task="goal")
                             for name in ROOM_METHODS for w in worlds])
     return {name: results[i * len(worlds) : (i + 1) * len(worlds)] for i, name in enumerate(ROOM_METHODS)}
 
 
-@pytest.mark.parametrize("name", ["dwa", "vfh"])
-def test_reactive_planners_reach_cluttered_room_goals_mostly_without_contact(room_runs, name):
-    reached, clean_share, _ = rates(room_runs[name])
-    assert reached >= 0.85, reached
-    assert clean_share >= 0.9, clean_share
-
-
-def test_the_planner_reaches_every_room_goal_near_the_shortest_path(room_runs):
-    reached, _, mean_spl = rates(room_runs["planner"])
-    assert reached == 1.0
+def test_room_goals_reached_mostly_clean_by_dwa_and_vfh_and_every_one_by_the_planner():
+    """One test for the one batch: a module fixture shared by several tests is computed once per
+    xdist worker that runs one of them (it cost the suite the batch twice, 30 s)."""
+    runs = room_runs()
+    for name in ("dwa", "vfh"):
+        reached, clean_share, _ = rates(runs[name])
+        assert reached >= 0.85, (name, reached)
+        assert clean_share >= 0.9, (name, clean_share)
+    reached, _, mean_spl = rates(runs["planner"])
+    assert reached == 1.0, reached
     assert mean_spl >= 0.9, mean_spl
 
 
