@@ -27,10 +27,15 @@ Scenarios (all sensors at the 32 ms control rate):
    (``--full-sweep``: the whole vacuum sweep on both): its real time per core and its speed-up.
 8. ``map``: the pinned 40 m x 40 m building map (:mod:`navbench.bench_maps`): load, each
    further (map, seed) set-up, and a lone lidar+IR step over ``bench_room``'s.
+
+And the controllers (``--no-controllers`` skips them): each goal controller's 64-world step against
+``braitenberg_lidar``'s, and each coverage controller beyond the study mix (roomba, bcd, ...) alone in
+scenario 3's 64 worlds against scenario 3's own mix (issue 17: within 1.5x per robot-step).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -499,6 +504,41 @@ def controller_result(steps, repeats=3, log=print):
     return out
 
 
+def new_coverage_controllers():
+    """The registered coverage controllers that the vacuum scenario's study mix lacks, by name."""
+    from navbench.algorithms import available
+
+    return [name for name, cls in available().items() if cls.task == "coverage" and name not in VACUUM_METHODS]
+
+
+def coverage_controller_result(steps, repeats=3, log=print, names=None, scenario="vacuum_64"):
+    """Each coverage controller beyond the study mix alone in scenario 3's 64 worlds against scenario 3's own
+    mix (:data:`VACUUM_METHODS`), in alternating rounds (issue 17: within 1.5x per robot-step).
+
+    The worlds, seeds, duration and backend are scenario 3's (``vacuum_64``: the empty room and random
+    5 m rooms of clutter 0.1 and 0.2); only the controller differs. The runs are at least 1 s of simulated
+    steps (32 decisions of a 10 Hz planner). ``names``: the controllers (default
+    :func:`new_coverage_controllers`; ``bcd`` plans each of the 43 rooms once, about 3 s each, before
+    its first timing); ``scenario``: the worlds (``vacuum_<B>``). Returns {name: {"step_ms", "over_vacuum_64"}},
+    the baseline under the key ``scenario``.
+    """
+    n_steps = max(steps, int(math.ceil(1.0 / CONTROL_STEP)))
+    mix = scenario_episodes(scenario, n_steps)
+    names = [scenario, *(new_coverage_controllers() if names is None else names)]
+    episodes = {name: mix if name == scenario else [dataclasses.replace(e, algorithm=name) for e in mix]
+                for name in names}
+    times = {name: [] for name in names}
+    for _ in range(repeats):
+        for name in names:
+            times[name].append(time_episodes(episodes[name], repeats=1))
+    base = statistics.median(times[scenario])
+    out = {name: {"step_ms": statistics.median(t) * 1e3, "over_vacuum_64": statistics.median(t) / base}
+           for name, t in times.items()}
+    log(f"coverage controllers ({len(mix)} worlds of scenario 3, ms/step, x its study mix): "
+        + ", ".join(f"{n} {r['step_ms']:.2f} ({r['over_vacuum_64']:.2f}x)" for n, r in out.items()))
+    return out
+
+
 COST_BATCHES = (1, 4, 32)  #: worlds of the batches :func:`controller_costs` times
 COST_WORLDS = 2  #: distinct worlds (random 5 m rooms at clutter 0.1, world seeds 0, 1) its batches cycle through
 COST_STEPS = 150  #: control steps per timed run of :func:`controller_costs` (4.8 simulated s)
@@ -606,6 +646,10 @@ def run_all(steps=300, repeats=3, sweep_config="configs/vacuum.yaml", quick_swee
         for name, r in res.items():
             if name != CONTROLLER_BASELINE:
                 ratios[f"{name}_64_over_{CONTROLLER_BASELINE}"] = r["over_baseline"]
+        out["coverage_controllers"] = res = coverage_controller_result(steps, repeats, log=log)
+        for name, r in res.items():
+            if name != "vacuum_64":
+                ratios[f"{name}_64_over_vacuum_64"] = r["over_vacuum_64"]
     if maps:  # scenario 8: the pinned building map (navbench.bench_maps)
         from navbench.bench_maps import map_result
 

@@ -415,7 +415,8 @@ def build_parser():
     bench.add_argument("--no-backends", action="store_true", help="skip scenario 6 (pymunk vs kinematic, 1,024 worlds)")
     bench.add_argument("--no-gym", action="store_true", help="skip the gymnasium environments' timings")
     bench.add_argument("--no-controllers", action="store_true",
-                       help="skip the goal controllers' 64-world steps against braitenberg_lidar's")
+                       help="skip the goal controllers' 64-world steps against braitenberg_lidar's and the "
+                            "new coverage controllers' against scenario 3's study mix")
     bench.add_argument("--no-maps", action="store_true", help="skip scenario 8 (the 40 m building map)")
     bench.add_argument("--estimates", nargs="*", metavar="CONFIG",
                        help="only compare `navbench check --quick`'s estimate with each config's measured --quick "

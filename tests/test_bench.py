@@ -79,3 +79,18 @@ def test_gym_timings_report_every_contender(monkeypatch):
         for key in (f"gym_{task}_env_over_engine@1", f"gym_{task}_vector_over_engine@3",
                     f"gym_{task}_vector_speedup_over_sync@3"):
             assert 0 < out["ratios"][key] < float("inf"), key
+
+
+def test_coverage_controllers_are_timed_alone_in_scenario_3s_worlds():
+    """Issue 17's bench item: each coverage controller the study mix lacks runs alone in the 64 worlds
+    of scenario 3, and its step is reported against the mix's, in the same run."""
+    from navbench import bench
+
+    new = bench.new_coverage_controllers()
+    assert {"roomba", "boustrophedon_online", "spiral_stc", "bcd"} <= set(new)
+    assert not set(new) & set(bench.VACUUM_METHODS)
+    res = bench.coverage_controller_result(steps=2, repeats=1, log=lambda *a: None, names=["roomba"],
+                                           scenario="vacuum_6")  # bcd would plan each room, ~3-5 s
+    assert set(res) == {"vacuum_6", "roomba"}
+    assert res["vacuum_6"]["over_vacuum_64"] == 1.0
+    assert all(r["step_ms"] > 0 and r["over_vacuum_64"] > 0 for r in res.values())
