@@ -5,7 +5,7 @@ control steps; its lone first robot and all 64 are replayed through both kernels
 (``--repeats`` rounds, medians kept), over the first ``--window`` steps (fresh territory) and the
 last ``--window`` steps (after the rest were marked, untimed): the new kernel in the episode loop's
 blocks of moves (``navbench.episode.coverage_block``), the old one step by step, as each loop ran
-it. Reports us per step and new / old.
+it. Reports us per step and new / old, and each kernel's set-up (building the grid) in ms.
 
     python benchmarks/coverage_kernel.py [--steps 3000] [--window 300] [--repeats 5] [--json]
 """
@@ -49,6 +49,14 @@ def record(steps):
             np.array([p[:, :2] for p in run.poses]))
 
 
+def setup_time(make):
+    """Seconds ``make()`` takes to build a grid (an episode's set-up: the new kernel fills small
+    worlds' tiles there, the old one built its dense grid)."""
+    t0 = time.perf_counter()
+    make()
+    return time.perf_counter() - t0
+
+
 def replay_time(make, poses, first, last, block=None):
     """Seconds per step of ``make()``'s grid marking the moves poses[first:last] (after poses[:first],
     untimed): step by step, or ``block`` moves at a time (``update_steps``, as the episode loop does)."""
@@ -80,6 +88,13 @@ def compare(worlds, standoffs, poses, window, repeats, log=print):
     for batch in (1, len(worlds)):
         w, s, p = worlds[:batch], standoffs[:batch], np.ascontiguousarray(poses[:, :batch])
         kernels = {"new": lambda: CoverageGrid(w, s), "old": lambda: old.CoverageGrid(w, s)}
+        setup = {name: [] for name in kernels}
+        for _ in range(repeats):
+            for name, make in kernels.items():
+                setup[name].append(setup_time(make))
+        new, old_t = statistics.median(setup["new"]), statistics.median(setup["old"])
+        cases[f"{batch}_setup"] = {"new_ms": new * 1e3, "old_ms": old_t * 1e3}
+        log(f"{batch:2d} worlds, set-up: new {new * 1e3:7.1f} ms, old {old_t * 1e3:7.1f} ms")
         for label, (first, last) in (("fresh", (0, window)), ("late", (steps - window, steps))):
             times = {"new": [], "old": []}
             for _ in range(repeats):

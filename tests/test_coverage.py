@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
 from navbench import World
-from navbench.metrics.coverage import RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region
+from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region
 from navbench.world.epuck import BODY_RADIUS
 from navbench.world.geometry import arena_walls
 from navbench.world.raycast import point_segment_distance
@@ -219,11 +219,26 @@ def test_tiles_hold_exactly_the_coverable_runs_of_their_rows():
         last += ends[1::2].tolist()
     grid.spans[0] = tuple(np.array(v, dtype=np.int64) for v in (rows, first, last))
     grid._row_starts[0] = np.searchsorted(grid.spans[0][0], np.arange(ny + 1))
-    grid._allocate(np.arange(len(grid._tile_of)))
-    coverable, covered = grid.world_grid(0)
-    assert (np.diff(rows) == 0).sum() > ny and coverable.sum() > 0.2 * ny * nx
-    assert not covered.any()  # every coverable sample's bit is set
-    assert np.bitwise_count(grid.pool[:grid._pool_used]).sum() == coverable.sum()  # and no other
+    pools = []
+    for fill in (lambda: grid._allocate(np.arange(len(grid._tile_of))), lambda: grid._fill_worlds(np.array([0]))):
+        grid._tile_of[:], grid._pool_used = -1, 0  # lazily (tiles as first reached) or at set-up (small worlds)
+        fill()
+        coverable, covered = grid.world_grid(0)
+        assert (np.diff(rows) == 0).sum() > ny and coverable.sum() > 0.2 * ny * nx
+        assert not covered.any()  # every coverable sample's bit is set
+        assert np.bitwise_count(grid.pool[:grid._pool_used]).sum() == coverable.sum()  # and no other
+        pools.append(grid.pool[grid._tile_of].copy())
+    assert np.array_equal(*pools)
+
+
+def test_small_worlds_tiles_are_filled_at_set_up_large_ones_lazily():
+    small = World(walls=[arena_walls(5.0, 5.0)], start=(2.5, 2.5, 0.0))
+    large = World(walls=[arena_walls(8.0, 8.0)], start=(4.0, 4.0, 0.0))
+    grid = CoverageGrid([small, large])
+    tiles = grid._tile_counts()
+    assert tiles[0] <= PREFILL_TILES < tiles[1]
+    assert (grid._tile_of[:tiles[0]] >= 0).all() and (grid._tile_of[tiles[0]:] < 0).all()
+    assert np.bitwise_count(grid.pool[:grid._pool_used]).sum() == grid.total[0]
 
 
 def test_a_world_without_coverable_samples_has_nan_coverage():

@@ -42,6 +42,9 @@ from navbench.world.epuck import BODY_RADIUS
 RESOLUTION = 0.00125  #: m, sample spacing of the coverage grid (8 samples per cm)
 TILE_ROWS = 256  #: sample rows per tile
 TILE_WORDS = 4  #: 64-bit words per tile row (256 samples)
+#: a world of at most this many tiles (2 MB: 5.12 m x 5.12 m) gets all of them filled at set-up, in one
+#: pass (cheaper than filling them a few at a time as the robot reaches them); larger worlds fill lazily
+PREFILL_TILES = 256
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 #: the tasks whose runs measure coverage: only their worlds get a coverage grid (episode loop, gym);
 #: a run of any other task measures none (its :data:`COVERAGE_METRICS` are NaN, its coverage series empty)
@@ -218,6 +221,7 @@ class CoverageGrid:
         self._started_all = n == 0
         #: per robot: grid origin (B, 2) m, rows and columns (B, 2), first tile (B,), tile columns (B,)
         self._per_robot = (self.origins, self.shapes.astype(float), self._tile_offsets, self._tile_cols)
+        self._fill_worlds(np.flatnonzero(tiles.prod(axis=1) <= PREFILL_TILES))
 
     @property
     def fraction(self):
@@ -341,11 +345,6 @@ class CoverageGrid:
 
     def _allocate(self, tiles):
         """Give the flat tile indices ``tiles`` (n,) pool tiles holding their coverable samples."""
-        need = self._pool_used + len(tiles)
-        if need > len(self.pool):
-            grown = np.zeros((max(need, 2 * len(self.pool), 16), _TILE), dtype=np.uint64)
-            grown[: self._pool_used] = self.pool[: self._pool_used]
-            self.pool = grown
         worlds = np.searchsorted(self._tile_offsets, tiles, side="right") - 1
         pieces, counts, corners = [], [], []  # each tile's coverable runs: slices of its world's
         for t, b in zip(tiles.tolist(), worlds.tolist()):
@@ -360,7 +359,38 @@ class CoverageGrid:
         r0, c0 = (np.repeat(v, counts) for v in np.array(corners, dtype=np.int64).reshape(-1, 2).T)
         key = np.repeat(np.arange(len(tiles)), counts) * TILE_ROWS + (row - r0)  # (tile, row in it), sorted
         inside = np.flatnonzero((first < c0 + 64 * TILE_WORDS) & (last >= c0))  # the runs that reach the tile
-        key, first, last, c0 = key[inside], first[inside], last[inside], c0[inside]
+        self._store(tiles, key[inside], first[inside], last[inside], c0[inside])
+
+    def _fill_worlds(self, worlds):
+        """Give every tile of ``worlds`` (n,) pool tiles holding their coverable samples (the same bits
+        as :meth:`_allocate` of those tiles), world by world through a dense (rows, words) array:
+        a run's inner words set whole, its end words ORed."""
+        counts = self._tile_counts()[worlds]
+        self._store_pool(np.zeros((0, _TILE), dtype=np.uint64), reserve=int(counts.sum()))
+        for b, n in zip(worlds.tolist(), counts.tolist()):
+            if n == 0:
+                continue
+            tiles_y, tiles_x = -(-int(self.shapes[b, 0]) // TILE_ROWS), int(self._tile_cols[b])
+            row, first, last = self.spans[b]
+            words = tiles_x * TILE_WORDS
+            fw, lw = first >> 6, last >> 6
+            at = row * (words + 1)
+            size = tiles_y * TILE_ROWS * (words + 1)
+            inner = np.bincount(at + fw + 1, minlength=size) - np.bincount(at + np.maximum(lw, fw + 1), minlength=size)
+            full = np.cumsum(inner.reshape(-1, words + 1)[:, :words], axis=1) > 0  # a run's inner words
+            dense = np.negative(full.astype(np.uint64)).reshape(-1)  # all bits set there
+            one = fw == lw
+            head = np.where(one, last + 1 - (fw << 6), 64)  # bits of the first word: first % 64 .. head - 1
+            np.bitwise_or.at(dense, row * words + fw, _run_bits(first - (fw << 6), head))
+            np.bitwise_or.at(dense, (row * words + lw)[~one], _LOW.take((last - (lw << 6) + 1)[~one]))
+            self._tile_of[self._tile_offsets[b] + np.arange(n)] = self._pool_used + np.arange(n)
+            self._store_pool(dense.reshape(tiles_y, TILE_ROWS, tiles_x, TILE_WORDS).transpose(0, 2, 1, 3)
+                             .reshape(-1, _TILE))
+
+    def _store(self, tiles, key, first, last, c0):
+        """Pool tiles for the flat tile indices ``tiles`` (n,) from the coverable runs that reach them:
+        ``key`` (S,) tile (its place in ``tiles``) * TILE_ROWS + row in it, sorted (a row's runs in
+        column order), ``first``, ``last`` (S,) their samples, ``c0`` (S,) their tile's first column."""
         bits = np.zeros(len(tiles) * _TILE, dtype=np.uint64)  # the tiles' words, tile by tile
         if len(key):
             # runs along the long axis, (TILE_WORDS, S): NumPy's loops over a 4-long axis cost per row
@@ -374,9 +404,18 @@ class CoverageGrid:
             row_bits = total.take(ends, axis=1)
             row_bits[:, 1:] ^= total.take(ends[:-1], axis=1)
             bits[key.take(ends) * TILE_WORDS + np.arange(TILE_WORDS)[:, None]] = row_bits
-        self.pool[self._pool_used:need] = bits.reshape(len(tiles), _TILE)
-        slots = self._pool_used + np.arange(len(tiles))
-        self._tile_of[tiles] = slots
+        self._tile_of[tiles] = self._pool_used + np.arange(len(tiles))
+        self._store_pool(bits.reshape(len(tiles), _TILE))
+
+    def _store_pool(self, tiles, reserve=0):
+        """Append ``tiles`` (n, TILE_ROWS * TILE_WORDS) uint64 to the pool (grown by doubling, or to
+        room for ``reserve`` more tiles at once)."""
+        need = self._pool_used + len(tiles)
+        if max(need, self._pool_used + reserve) > len(self.pool):
+            grown = np.zeros((max(need, self._pool_used + reserve, 2 * len(self.pool), 16), _TILE), dtype=np.uint64)
+            grown[: self._pool_used] = self.pool[: self._pool_used]
+            self.pool = grown
+        self.pool[self._pool_used:need] = tiles
         self._pool_used = need
 
     def replace(self, indices, worlds, standoff=0.02):
@@ -393,6 +432,8 @@ class CoverageGrid:
         idx, worlds = idx[order], [list(worlds)[j] for j in order.tolist()]
         standoffs = np.broadcast_to(np.asarray(standoff, dtype=float), (len(worlds),))[order]
         fresh = CoverageGrid(worlds, standoffs, self.res, self.radius)
+        fresh._tile_of[fresh._tile_of >= 0] += self._pool_used  # its filled tiles (small worlds') join the pool
+        self._store_pool(fresh.pool[:fresh._pool_used])
         counts = self._tile_counts()
         bounds = np.append(self._tile_offsets, self._tile_offsets[-1] + counts[-1])
         self._dropped += sum(int(np.count_nonzero(self._tile_of[bounds[b]:bounds[b + 1]] >= 0)) for b in idx.tolist())
