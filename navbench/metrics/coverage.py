@@ -303,7 +303,7 @@ class CoverageGrid:
         return new
 
     def _clear(self, rows, runs, window, per):
-        """Clear the bits of the N moves' ``runs`` (four (N, K W) int64 arrays, :func:`_crescents`) from the
+        """Clear the bits of the N moves' ``runs`` ((4, N, K W) int64 plus ``_BIAS``, :func:`_crescents`) from the
         words ``window`` (first, last) (K W,) of rows ``rows`` (K, W) of each robot's grid, allocating
         the tiles first reached; returns (N, K) int64 the bits each move cleared first. Words that
         hold no uncovered coverable sample any more (late in a run, most) get no masks."""
@@ -328,8 +328,8 @@ class CoverageGrid:
         live = np.flatnonzero(old)  # words with uncovered coverable samples left
         if len(live) < m:
             cell, word, pos, old = cell[live], word[live], pos[live], old[live]
-        base = word << 6
-        ends = [np.subtract(v.take(cell, axis=1, mode="clip"), base) for v in runs]  # (N, M), from each word's bit 0
+        base = (word << 6) + _BIAS
+        ends = np.subtract(runs.take(cell, axis=2, mode="clip"), base)  # (4, N, M), from each word's bit 0
         masks = _run_bits(ends[0], ends[1])  # (N, M): left run | right run
         masks |= _run_bits(ends[2], ends[3])
         seen = masks[0].copy()
@@ -511,7 +511,7 @@ def _crescents(a, b, shape, r, fresh):
     """What the capsules of radius ``r`` from a to b (N, K, 2, sample units: N moves of K robots)
     add on each sample row to the discs at ``a`` (none at the first move of ``fresh`` (K,) robots;
     None: no robot is), clipped to the grids of ``shape`` (K, 2) rows, columns. Returns
-    (rows (K, W) int64, each robot's rows spanned by its N moves; runs, four (N, K W) int64 arrays:
+    (rows (K, W) int64, each robot's rows spanned by its N moves; runs (4, N, K W) int64 plus ``_BIAS``:
     per move and row the first sample and the end (last + 1) of the run left of the disc, then of the
     run right of it (together the capsule's run less the disc's; empty where end <= first); lengths
     (N, K, W) float, their samples; window (first, last) (K W,) int64, the words that each row's runs
@@ -533,7 +533,8 @@ def _crescents(a, b, shape, r, fresh):
     inv = 1.0 / np.where(dy == 0.0, 1e-300, dy)  # as capsule_rows
     reach = np.abs(inv) * (r * dx / np.where(length == 0.0, 1.0, length))
     full = (n, k, w)  # the terms used more than once, as whole arrays; the others broadcast
-    ax_, dx_, dy_, reach_, half_t, e, ei, t_hi, t, root = _scratch(full, 10)
+    scratch = _scratch(full, 14)
+    ax_, dx_, dy_, reach_, half_t, e, ei, t_hi, t, root = scratch[:10]
     for out, term in ((ax_, ax), (dx_, dx), (dy_, dy), (reach_, reach), (half_t, np.abs(r * inv))):
         np.copyto(out, term)
     ax, dx, dy, reach = ax_, dx_, dy_, reach_
@@ -573,10 +574,16 @@ def _crescents(a, b, shape, r, fresh):
     span_end = np.multiply(np.subtract(c_end, left_end, out=left), right, out=left)
     span_end += left_end
     span_end -= none
-    window = np.stack([span_first.min(axis=0), span_end.max(axis=0) - 1.0]).reshape(2, -1)
-    window = np.floor(window * (1.0 / 64.0)).astype(np.int64)  # (first, last) word of each row's runs over the N moves
-    runs = tuple(v.reshape(n, k * w).astype(np.int64) for v in (c_first, left_end, right_first, c_end))
-    return rows.astype(np.int64), runs, lengths, window
+    window = np.empty((2, k, w))
+    np.min(span_first, axis=0, out=window[0])
+    np.max(span_end, axis=0, out=window[1])
+    window[1] -= 1.0
+    window *= 1.0 / 64.0
+    window = _to_int(np.floor(window, out=window)).reshape(2, -1)  # (first, last) word of each row's runs
+    runs = scratch[10:]  # over the N moves; the runs: integers as floats, to int64 in one pass each
+    for out, v in zip(runs, (c_first, left_end, right_first, c_end)):
+        np.add(v, _MAGIC, out=out)
+    return rows.astype(np.int64), runs.view(np.int64).reshape(4, n, k * w), lengths, window
 
 
 def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
@@ -591,20 +598,20 @@ def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
 
 
 _SCRATCH = threading.local()  # each thread's own buffer: grids stepped in threads do not share it
-_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (10 of them: 5 MB at most per thread)
+_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (14 of them: 7 MB at most per thread)
 
 
 def _scratch(shape, count):
-    """``count`` float64 scratch arrays of ``shape``: views of one kept buffer of this thread (reused, so
-    no fresh pages a call), valid until its next call; fresh arrays past :data:`_SCRATCH_MAX` elements."""
+    """(count, *shape) float64 scratch: a view of one kept buffer of this thread (reused, so no fresh
+    pages a call), valid until its next call; a fresh array past :data:`_SCRATCH_MAX` elements a shape."""
     size = math.prod(shape)
     if size > _SCRATCH_MAX:  # a long jump's rows: not kept
-        return [np.empty(shape) for _ in range(count)]
+        return np.empty((count,) + tuple(shape))
     buffer = getattr(_SCRATCH, "buffer", None)
     if buffer is None or buffer.size < size * count:
         kept = 0 if buffer is None else buffer.size // count
         buffer = _SCRATCH.buffer = np.empty(min(max(size, 2 * kept), _SCRATCH_MAX) * count)
-    return [buffer[i * size:(i + 1) * size].reshape(shape) for i in range(count)]
+    return buffer[:size * count].reshape((count,) + tuple(shape))
 
 
 _CONSTANTS = [np.zeros((3, 0))]
@@ -623,6 +630,17 @@ def _constants(shape):
         values.flags.writeable = False
         _CONSTANTS[0] = values
     return tuple(c[:size].reshape(shape) for c in _CONSTANTS[0])
+
+
+_MAGIC = 1.5 * 2.0**52  # v + _MAGIC holds an integer v (|v| < 2^51) in its low mantissa bits, exactly
+_BIAS = int(np.array(_MAGIC).view(np.int64))  # ... so its bits as int64 are v + _BIAS
+
+
+def _to_int(v):
+    """int64 (same shape): ``v`` float64, integers of magnitude below 2^51 (overwritten), exactly
+    ``v.astype(np.int64)`` (a float-to-int cast is several times slower than an add)."""
+    v += _MAGIC
+    return v.view(np.int64) - _BIAS
 
 
 def _run_bits(first, end):
