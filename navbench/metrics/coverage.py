@@ -384,8 +384,9 @@ class CoverageGrid:
             np.bitwise_or.at(dense, row * words + fw, _run_bits(first - (fw << 6), head))
             np.bitwise_or.at(dense, (row * words + lw)[~one], _LOW.take((last - (lw << 6) + 1)[~one]))
             self._tile_of[self._tile_offsets[b] + np.arange(n)] = self._pool_used + np.arange(n)
-            self._store_pool(dense.reshape(tiles_y, TILE_ROWS, tiles_x, TILE_WORDS).transpose(0, 2, 1, 3)
-                             .reshape(-1, _TILE))
+            self.pool[self._pool_used:self._pool_used + n].reshape(tiles_y, tiles_x, TILE_ROWS, TILE_WORDS)[...] = (
+                dense.reshape(tiles_y, TILE_ROWS, tiles_x, TILE_WORDS).transpose(0, 2, 1, 3))
+            self._pool_used += n
 
     def _store(self, tiles, key, first, last, c0):
         """Pool tiles for the flat tile indices ``tiles`` (n,) from the coverable runs that reach them:
