@@ -383,6 +383,15 @@ class SpiralRect(_Vacuum):
 SEEK, ALIGN, PIVOT, LANE, SHIFT, AROUND = 0, 1, 2, 3, 4, 5
 
 
+@dataclass(frozen=True)
+class SnakeLanesParams(LaneParams):
+    stall_time: float = param(1.0, "s", "ours", "driving forward this long without the odometry moving is a "
+                              "bump: the front counts as blocked and the robot backs off and turns away",
+                              low=0.0, low_open=True)
+    escape_time: float = param(0.6, "s", "ours", "a bump's escape: reverse for half of it, then turn away from "
+                               "the boundary side", low=0.0, low_open=True)
+
+
 def follow_boundary(ir, side, speed, front_threshold=120.0, side_threshold=100.0, arc_ratio=0.25):
     """Wheel speeds (B, 2) of the IR boundary-following rule (``wall_follow``'s, per robot):
     ``side`` (B,) +1 keeps the boundary on the right, -1 on the left."""
@@ -401,7 +410,7 @@ def follow_boundary(ir, side, speed, front_threshold=120.0, side_threshold=100.0
 class SnakeLanes(_Vacuum):
     name = "snake_lanes"
     description = "boustrophedon on odometry from a wall: lanes one body width apart, obstacles gone round"
-    Params = LaneParams
+    Params = SnakeLanesParams
 
     def reset(self, obs, rng):
         super().reset(obs, rng)
@@ -421,6 +430,22 @@ class SnakeLanes(_Vacuum):
         self.target = odo[:, 2].copy()
         self.align_steps = np.zeros(n, dtype=np.int64)
         self.last = odo[:, :2].copy()
+        self.forward = np.zeros(n)  # m/s: the forward speed the last wheel command asked for
+        self.stalled = np.zeros(n)  # s spent driving forward without the odometry moving
+        self.escape = np.zeros(n)  # s left of a bump's escape (reverse, then turn away)
+
+    def _bump(self, moved, dt):
+        """(B,) bool: a bump, the last ``stall_time`` s of forward wheel commands moved the odometry less
+        than a fifth of what they asked (``moved`` (B,) m this step): an obstacle the IR misses, e.g. a
+        thin plate's end between ps0 and ps7, which the robot is pushing against."""
+        p = self.params
+        pushing = self.forward > 0.2 * p.speed * WHEEL_RADIUS
+        stuck = pushing & (moved < 0.2 * self.forward * dt)
+        self.stalled = np.where(stuck, self.stalled + dt, np.where(pushing, 0.0, self.stalled))
+        bump = self.stalled > p.stall_time
+        self.stalled = np.where(bump, 0.0, self.stalled)
+        self.escape = np.where(bump, p.escape_time, np.maximum(self.escape - dt, 0.0))
+        return bump
 
     def _frame(self, odo):
         """(u, v) (B,) m: odometry position along h0 and along the shift direction."""
@@ -433,8 +458,10 @@ class SnakeLanes(_Vacuum):
         odo, ir = obs["odometry"], obs["ir"]
         blocked = np.maximum(ir[:, 0], ir[:, 7]) > p.front_threshold  # ps0/ps7: the 45-degree ones see the lane's wall
         st = self.state
-        self.followed += np.hypot(*(odo[:, :2] - self.last).T)
+        moved = np.hypot(*(odo[:, :2] - self.last).T)
+        self.followed += moved
         self.last = odo[:, :2].copy()
+        blocked |= self._bump(moved, obs["dt"])  # a bump ends a lane (or the seek) like an IR-seen boundary
         # SEEK: straight on to the first wall; then square up to it and turn to run along it.
         found = (st == SEEK) & blocked
         st = np.where(found, ALIGN, st)
@@ -472,7 +499,9 @@ class SnakeLanes(_Vacuum):
         # AROUND: back on the lane line past the obstacle: on along the lane; gone round too far: a new lane here
         back = (st == AROUND) & (np.abs(v - self.lane_v) < 0.3 * p.lane_width) & (self.d * (u - self.hit[:, 0]) > p.lane_width)
         lost = (st == AROUND) & ~back & (self.followed > 20 * p.lane_width)
-        self.lane_v = np.where(lost, v, self.lane_v)
+        # The new lane is where the robot is, but never behind the next lane: a follow that came back round
+        # the obstacle to the covered side set the sweep back, and it went round the same obstacle again.
+        self.lane_v = np.where(lost, np.fmax(v, self.lane_v + p.lane_width), self.lane_v)
         turn_back = shifted | lost
         self.d = np.where(turn_back, -self.d, self.d)
         # The far side reached: sweep again across the lanes, from this corner, away from the far wall.
@@ -492,12 +521,16 @@ class SnakeLanes(_Vacuum):
         self.lane_u0 = np.where(relane | aligned, u, self.lane_u0)
         lane_heading = self.h0 + np.where(self.d > 0, 0.0, np.pi)
         steer = np.clip(-self.d * self.s * 4.0 * (v - self.lane_v), -0.5, 0.5)  # back onto the lane line
+        n, side = len(st), self._follow_side()
+        reverse, turn_away = self.escape > 0.5 * p.escape_time, self.escape > 0.0
         wheels = first_of(
-            [(st == SEEK)[:, None], (st == ALIGN)[:, None], (st == PIVOT)[:, None], (st == LANE)[:, None]],
-            [both(p.speed, p.speed, len(st)), spin(np.sign(balance), 0.5 * p.turn_speed), turning,
-             hold_heading(odo[:, 2], lane_heading + steer, p.speed)],
-            default=follow_boundary(ir, self._follow_side(), 0.6 * p.speed),
+            [reverse[:, None], turn_away[:, None], (st == SEEK)[:, None], (st == ALIGN)[:, None],
+             (st == PIVOT)[:, None], (st == LANE)[:, None]],
+            [both(-p.speed, -p.speed, n), spin(side, p.turn_speed), both(p.speed, p.speed, n),
+             spin(np.sign(balance), 0.5 * p.turn_speed), turning, hold_heading(odo[:, 2], lane_heading + steer, p.speed)],
+            default=follow_boundary(ir, side, 0.6 * p.speed),
         )
+        self.forward = 0.5 * WHEEL_RADIUS * (wheels[:, 0] + wheels[:, 1])
         return wheels, no_failure(obs)
 
     def _follow_side(self):
