@@ -8,7 +8,7 @@ from navbench.algorithms.vacuum import AROUND, LANE, SHIFT
 from navbench.episode import Episode, _sensor_config, run_episodes
 from navbench.world.epuck import BODY_RADIUS, WHEEL_RADIUS
 from navbench.world.generate import random_world
-from navbench.world.geometry import World, arena_walls
+from navbench.world.geometry import World, arena_walls, thin_wall
 from navbench.world.noise import Streams
 from navbench.world.scenarios import scenario
 from navbench.world.sim import Simulation
@@ -93,3 +93,50 @@ def test_snake_lanes_shifts_when_a_lane_is_blocked_at_its_start():
     fix, tuning rooms 102, 106, 107, 111 at clutter 0.1: coverage frozen at 0.06-0.19 from minute 10-25 on)."""
     assert _lane_end_state(1.0) == AROUND
     assert _lane_end_state(0.0) == SHIFT
+
+
+def test_snake_lanes_backs_off_an_obstacle_its_ir_misses():
+    """A lane driving head-on at the 2 cm end of a thin plate: ps0/ps7 (and every other IR) miss it, and
+    before the bump rule the robot pushed against it for the rest of the run (tuning rooms 204 and 219 at
+    clutter 0.2: coverage frozen at 0.030 and 0.023 from minute 5 on). Now 1 s of pushing without the
+    odometry moving ends the lane like a seen obstacle: it backs off, turns away and goes round the plate."""
+    world = World(walls=[arena_walls(1.5, 1.0)], obstacles=[thin_wall([(0.6, 0.5), (1.2, 0.5)], width=0.02)],
+                  start=(0.3, 0.5, 0.0), name="thin plate ahead")
+    controller = registry.get("snake_lanes")({})
+    with Simulation([world], seeds=[0], sensors=_sensor_config(controller, True), physics="hybrid") as sim:
+        obs = observation(sim.observe(), sim, False)
+        controller.reset(obs, Streams([(world.hash, None, 0)]))
+        controller.state[:] = LANE
+        controller.h0[:] = 0.0
+        controller.origin[:] = obs["odometry"][:, :2]
+        controller.extent[:] = [[np.nan, 10.0]]  # the wall far beyond: the plate is an obstacle on the lane
+        controller.lane_u0[:] = -1.0
+        reached = 0.0
+        for _ in range(400):  # 12.8 s
+            wheels, _ = controller.act(obs)
+            obs = observation(sim.step(wheels), sim, False)
+            reached = max(reached, obs["pose"][0, 0])
+            if controller.state[0] == LANE:  # head-on, ps0/ps7 never see it (a real blind spot)
+                assert obs["ir"][0, [0, 7]].max() < controller.params.front_threshold
+    assert reached > 0.75, reached  # past the plate's end (0.6 m), along its side: pinned at 0.563 before
+    assert controller.state[0] == AROUND
+
+
+def test_snake_lanes_lost_follow_never_sets_the_sweep_back():
+    """Going round an obstacle that gives up (20 lane widths followed) on the covered side of the lane starts
+    the next lane one lane width on, not where the robot is: before, the sweep went back, met the same box and
+    went round it again for the rest of the run (tuning room 200 at clutter 0.2: 0.044 after 20 min)."""
+    world = World(walls=[arena_walls(1.0, 1.0)], start=(0.5, 0.5, 0.0), name="open")
+    controller = registry.get("snake_lanes")({})
+    width = controller.params.lane_width
+    with Simulation([world], seeds=[0], sensors=_sensor_config(controller, True)) as sim:
+        obs = observation(sim.observe(), sim, False)
+        controller.reset(obs, Streams([(world.hash, None, 0)]))
+        controller.state[:] = AROUND
+        controller.h0[:] = 0.0
+        controller.origin[:] = obs["odometry"][:, :2]  # the robot at v = 0, behind the lane at v = 0.3
+        controller.lane_v[:] = 0.3
+        controller.followed[:] = 21 * width
+        controller.act(obs)
+    assert controller.lane_v[0] == pytest.approx(0.3 + width)
+    assert controller.d[0] == -1.0  # the next lane runs back
