@@ -61,7 +61,14 @@ tested); ``docs/algorithms.md`` has the measurements:
   A lane blocked within one lane width of its start ends at the wall (a shift),
   as going round the boundary it just left would follow it straight back.
   The lane-end test reads ps0/ps7 only: the 45-degree sensors see the wall the
-  lane runs along.
+  lane runs along. Ours, a bump on odometry (no bumper on an e-puck): wheels
+  driving forward for ``stall_time`` while the odometry moves less than a fifth
+  of what they ask is an obstacle the IR misses (a thin plate's end head-on
+  between ps0 and ps7): it ends a lane (or the seek) like a seen one, and the
+  robot backs off and turns away from the boundary side (``escape_time``),
+  during a boundary follow too. A follow that gives up (20 lane widths without
+  getting back to the lane's line) starts the next lane where the robot is, but
+  never behind the lane after the current one: the sweep never goes back.
 """
 
 from __future__ import annotations
