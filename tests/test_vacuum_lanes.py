@@ -95,13 +95,32 @@ def test_snake_lanes_shifts_when_a_lane_is_blocked_at_its_start():
     assert _lane_end_state(0.0) == SHIFT
 
 
+def _thin_plate_ahead():
+    """A 2 cm plate's end straight ahead of the start: between ps0 and ps7, no IR sees it head-on."""
+    return World(walls=[arena_walls(1.5, 1.0)], obstacles=[thin_wall([(0.6, 0.5), (1.2, 0.5)], width=0.02)],
+                 start=(0.3, 0.5, 0.0), name="thin plate ahead")
+
+
+def test_snake_lanes_bump_in_a_run_alone_and_in_a_batch():
+    """The seek drives into the plate's end unseen; the bump (on its own odometry) ends it and the lanes start:
+    the robot leaves the plate (it stayed pinned at x 0.563 m for the whole run before), and the run is the
+    same alone and beside a batch-mate in another world."""
+    mine = Episode("snake_lanes", _thin_plate_ahead(), seed=0, duration=20.0, physics="hybrid")
+    mate = Episode("snake_lanes", random_world(1103, size=(2.0, 2.0), clutter=0.15), seed=1, duration=15.0,
+                   physics="hybrid")
+    alone = run_episodes([mine])[0]
+    together = run_episodes([mate, mine])[1]
+    np.testing.assert_array_equal(alone.trajectory, together.trajectory)
+    y = alone.trajectory[:, 2]
+    assert y.max() - y.min() > 0.3, (y.min(), y.max())
+
+
 def test_snake_lanes_backs_off_an_obstacle_its_ir_misses():
     """A lane driving head-on at the 2 cm end of a thin plate: ps0/ps7 (and every other IR) miss it, and
     before the bump rule the robot pushed against it for the rest of the run (tuning rooms 204 and 219 at
     clutter 0.2: coverage frozen at 0.030 and 0.023 from minute 5 on). Now 1 s of pushing without the
     odometry moving ends the lane like a seen obstacle: it backs off, turns away and goes round the plate."""
-    world = World(walls=[arena_walls(1.5, 1.0)], obstacles=[thin_wall([(0.6, 0.5), (1.2, 0.5)], width=0.02)],
-                  start=(0.3, 0.5, 0.0), name="thin plate ahead")
+    world = _thin_plate_ahead()
     controller = registry.get("snake_lanes")({})
     with Simulation([world], seeds=[0], sensors=_sensor_config(controller, True), physics="hybrid") as sim:
         obs = observation(sim.observe(), sim, False)

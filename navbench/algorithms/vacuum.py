@@ -394,9 +394,9 @@ SEEK, ALIGN, PIVOT, LANE, SHIFT, AROUND = 0, 1, 2, 3, 4, 5
 class SnakeLanesParams(LaneParams):
     stall_time: float = param(1.0, "s", "ours", "driving forward this long without the odometry moving is a "
                               "bump: the front counts as blocked and the robot backs off and turns away",
-                              low=0.0, low_open=True)
+                              low=0.0, high=60.0, low_open=True)
     escape_time: float = param(0.6, "s", "ours", "a bump's escape: reverse for half of it, then turn away from "
-                               "the boundary side", low=0.0, low_open=True)
+                               "the boundary side", low=0.0, high=10.0, low_open=True)
 
 
 def follow_boundary(ir, side, speed, front_threshold=120.0, side_threshold=100.0, arc_ratio=0.25):
