@@ -534,8 +534,8 @@ def _crescents(a, b, shape, r, fresh):
     inv = 1.0 / np.where(dy == 0.0, 1e-300, dy)  # as capsule_rows
     reach = np.abs(inv) * (r * dx / np.where(length == 0.0, 1.0, length))
     full = (n, k, w)  # the terms used more than once, as whole arrays; the others broadcast
-    scratch = _scratch(full, 14)
-    ax_, dx_, dy_, reach_, half_t, e, ei, t_hi, t, root = scratch[:10]
+    scratch = _scratch(full, 11)  # t, t_hi, reach_, ei end as the four runs, in this order
+    ax_, dx_, dy_, half_t, e, root, t, t_hi, reach_, ei, lengths = scratch
     for out, term in ((ax_, ax), (dx_, dx), (dy_, dy), (reach_, reach), (half_t, np.abs(r * inv))):
         np.copyto(out, term)
     ax, dx, dy, reach = ax_, dx_, dy_, reach_
@@ -566,7 +566,7 @@ def _crescents(a, b, shape, r, fresh):
     left_end, right_first = np.minimum(c_end, d_first, out=d_first), np.maximum(c_first, d_end, out=d_end)
     n_left = np.maximum(np.subtract(left_end, c_first, out=gone), zero, out=gone)
     n_right = np.maximum(np.subtract(c_end, right_first, out=dy), zero, out=dy)
-    lengths = n_left + n_right
+    np.add(n_left, n_right, out=lengths)
     left, right = np.minimum(n_left, one, out=n_left), np.minimum(n_right, one, out=n_right)  # 1: the run has samples
     none = np.multiply(np.subtract(one, np.minimum(lengths, one, out=ax), out=ax), _EMPTY, out=ax)  # no samples: no window
     span_first = np.multiply(np.subtract(right_first, c_first, out=dx), left, out=dx)
@@ -581,9 +581,8 @@ def _crescents(a, b, shape, r, fresh):
     window[1] -= 1.0
     window *= 1.0 / 64.0
     window = _to_int(np.floor(window, out=window)).reshape(2, -1)  # (first, last) word of each row's runs
-    runs = scratch[10:]  # over the N moves; the runs: integers as floats, to int64 in one pass each
-    for out, v in zip(runs, (c_first, left_end, right_first, c_end)):
-        np.add(v, _MAGIC, out=out)
+    runs = scratch[6:10]  # c_first, left_end, right_first, c_end: integers as floats, to int64 in one pass
+    runs += _MAGIC
     return rows.astype(np.int64), runs.view(np.int64).reshape(4, n, k * w), lengths, window
 
 
@@ -599,7 +598,7 @@ def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
 
 
 _SCRATCH = threading.local()  # each thread's own buffer: grids stepped in threads do not share it
-_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (14 of them: 7 MB at most per thread)
+_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (11 of them: 5.8 MB at most per thread)
 
 
 def _scratch(shape, count):
