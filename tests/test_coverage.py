@@ -9,6 +9,7 @@ from shapely.geometry import LineString, Point
 
 from navbench import World
 from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region
+from navbench.metrics.coverage import _off_rows
 from navbench.world.epuck import BODY_RADIUS
 from navbench.world.geometry import arena_walls
 from navbench.world.raycast import point_segment_distance
@@ -416,3 +417,14 @@ def test_only_coverage_runs_get_a_grid_and_each_row_is_the_same_alone_and_beside
     assert mixed[0].metrics["success"] is True and mixed[1].metrics["coverage"] > 0.01
     assert mixed[1].coverage_curve.shape == (31, 2) and mixed[1].coverage_curve[-1, 1] == mixed[1].metrics["coverage"]
     assert run_bytes(world, 600.0, coverage=False) < run_bytes(world, 600.0)  # no tiles charged
+
+
+def test_the_kernels_off_capsule_rows_are_the_comparison_they_replace():
+    rng = np.random.default_rng(1000)
+    for _ in range(200):
+        w = int(rng.integers(1, 90))
+        first_row = np.floor(rng.random((5, 1)) * 50)
+        j0 = np.floor(rng.random((3, 5, 1)) * 60)  # some below the first row, some rows past the last
+        j1 = j0 + np.floor(rng.random((3, 5, 1)) * 80) - 10
+        rows = first_row + np.arange(w)
+        assert np.array_equal(_off_rows(j0 - first_row, j1 - first_row, w), (rows < j0) | (rows > j1))

@@ -540,7 +540,7 @@ def _crescents(a, b, shape, r, fresh):
         np.copyto(out, term)
     ax, dx, dy, reach = ax_, dx_, dy_, reach_
     zero, one, off = _constants(full)
-    off_capsule = (rows < j0) | (rows > j1)
+    off_capsule = _off_rows(j0 - first_row, j1 - first_row, w)  # rows < j0 | rows > j1
     np.subtract(rows, ay, out=e)  # (N, K, W)
     np.multiply(e, inv, out=ei)
     np.minimum(np.add(ei, half_t, out=t_hi), one, out=t_hi)
@@ -584,6 +584,25 @@ def _crescents(a, b, shape, r, fresh):
     runs = scratch[6:10]  # c_first, left_end, right_first, c_end: integers as floats, to int64 in one pass
     runs += _MAGIC
     return rows.astype(np.int64), runs.view(np.int64).reshape(4, n, k * w), lengths, window
+
+
+_BELOW = {}  # W -> (W + 1, W) bool: [h, w] is w < h; a few recent W kept
+
+
+def _off_rows(lo, hi, w):
+    """(N, K, W) bool: the row offsets 0..W-1 below ``lo`` or above ``hi`` (N, K, 1), integers as
+    floats (a row's offset from its robot's first row), from two row lookups of a kept table
+    (a broadcast comparison costs several times more)."""
+    below = _BELOW.get(w)
+    if below is None:
+        if len(_BELOW) >= 8:
+            _BELOW.pop(next(iter(_BELOW)))
+        below = _BELOW[w] = np.arange(w) < np.arange(w + 1)[:, None]
+    lo = np.clip(lo, 0, w).astype(np.intp).reshape(-1)
+    above = np.clip(hi + 1.0, 0, w).astype(np.intp).reshape(-1)  # w > hi: not w < hi + 1
+    off = below.take(lo, axis=0)
+    off |= ~below.take(above, axis=0)
+    return off.reshape(hi.shape[:2] + (w,))
 
 
 def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
