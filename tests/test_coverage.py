@@ -8,8 +8,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
 from navbench import World
-from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region
-from navbench.metrics.coverage import _off_rows
+from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region, _off_rows
 from navbench.world.epuck import BODY_RADIUS
 from navbench.world.geometry import arena_walls
 from navbench.world.raycast import point_segment_distance
