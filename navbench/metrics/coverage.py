@@ -19,9 +19,10 @@ from every solid (the start's component of free space eroded by body radius
 exact scanline). Only coverable samples are marked, so coverage never
 exceeds 1.
 
-Memory: the grid is cut into tiles of 256 x 256 samples (8 kB), allocated
-when the body first reaches them, so a 100 m room costs what its visited
-tiles cost; a 5 m x 5 m room fully visited takes 2 MB.
+Memory: the grid is cut into tiles of 256 x 256 samples (8 kB). A world of
+at most :data:`PREFILL_TILES` tiles (a 5 m x 5 m room: 2 MB) gets all of them
+at set-up; a larger one allocates a tile when the body first reaches it, so a
+100 m room costs what its visited tiles cost.
 
 ``redundancy`` is on the same footing: the sum of each step's swept samples
 (the capsule's samples outside the body's disc at the step's start: what the
@@ -586,23 +587,22 @@ def _crescents(a, b, shape, r, fresh):
     return rows.astype(np.int64), runs.view(np.int64).reshape(4, n, k * w), lengths, window
 
 
-_BELOW = {}  # W -> (W + 1, W) bool: [h, w] is w < h; a few recent W kept
+_OFF = {}  # W -> ((W + 1)^2, W) bool: row [lo (W + 1) + h] is w < lo or w >= h; a few recent W kept
 
 
 def _off_rows(lo, hi, w):
     """(N, K, W) bool: the row offsets 0..W-1 below ``lo`` or above ``hi`` (N, K, 1), integers as
-    floats (a row's offset from its robot's first row), from two row lookups of a kept table
-    (a broadcast comparison costs several times more)."""
-    below = _BELOW.get(w)
-    if below is None:
-        if len(_BELOW) >= 8:
-            _BELOW.pop(next(iter(_BELOW)))
-        below = _BELOW[w] = np.arange(w) < np.arange(w + 1)[:, None]
-    lo = np.clip(lo, 0, w).astype(np.intp).reshape(-1)
-    above = np.clip(hi + 1.0, 0, w).astype(np.intp).reshape(-1)  # w > hi: not w < hi + 1
-    off = below.take(lo, axis=0)
-    off |= ~below.take(above, axis=0)
-    return off.reshape(hi.shape[:2] + (w,))
+    floats (a row's offset from its robot's first row), by one row lookup in a kept table (a
+    broadcast comparison costs several times more)."""
+    table = _OFF.get(w)
+    if table is None:
+        if len(_OFF) >= 8:
+            _OFF.pop(next(iter(_OFF)))
+        ends, offsets = np.arange(w + 1), np.arange(w)
+        table = _OFF[w] = ((offsets < ends[:, None, None]) | (offsets >= ends[None, :, None])).reshape(-1, w)
+    lo = np.clip(lo, 0, w).astype(np.intp)
+    above = np.clip(hi + 1.0, 0, w).astype(np.intp)  # w > hi: w >= hi + 1
+    return table.take((lo * (w + 1) + above).reshape(-1), axis=0).reshape(hi.shape[:2] + (w,))
 
 
 def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
