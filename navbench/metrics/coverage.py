@@ -366,8 +366,8 @@ class CoverageGrid:
         """Give every tile of ``worlds`` (n,) pool tiles holding their coverable samples (the same bits
         as :meth:`_allocate` of those tiles), world by world through a dense (rows, words) array:
         a run's inner words set whole, its end words ORed."""
-        counts = self._tile_counts()[worlds]
-        self._store_pool(np.zeros((0, _TILE), dtype=np.uint64), reserve=int(counts.sum()))
+        counts = self._tile_counts()[worlds]  # room for a quarter more (untouched pages): a few replaced worlds
+        self._store_pool(np.zeros((0, _TILE), dtype=np.uint64), reserve=int(counts.sum()) * 5 // 4)
         for b, n in zip(worlds.tolist(), counts.tolist()):
             if n == 0:
                 continue
@@ -425,7 +425,7 @@ class CoverageGrid:
 
         Costs what the new worlds need, not a rebuild: their tile slots are spliced into
         the flat tile index, their old pool tiles dropped (the pool is compacted once half
-        of its used tiles are dropped ones, so repeated resets keep it bounded).
+        of its used tiles are dropped ones or before it would grow, so repeated resets keep it bounded).
         """
         idx = np.asarray(indices, dtype=np.int64).reshape(-1)
         if len(idx) == 0:
@@ -434,11 +434,17 @@ class CoverageGrid:
         idx, worlds = idx[order], [list(worlds)[j] for j in order.tolist()]
         standoffs = np.broadcast_to(np.asarray(standoff, dtype=float), (len(worlds),))[order]
         fresh = CoverageGrid(worlds, standoffs, self.res, self.radius)
-        fresh._tile_of[fresh._tile_of >= 0] += self._pool_used  # its filled tiles (small worlds') join the pool
-        self._store_pool(fresh.pool[:fresh._pool_used])
         counts = self._tile_counts()
         bounds = np.append(self._tile_offsets, self._tile_offsets[-1] + counts[-1])
-        self._dropped += sum(int(np.count_nonzero(self._tile_of[bounds[b]:bounds[b + 1]] >= 0)) for b in idx.tolist())
+        for b in idx.tolist():  # the replaced worlds' tiles are dropped first, so the pool can make room
+            old = self._tile_of[bounds[b]:bounds[b + 1]]
+            self._dropped += int(np.count_nonzero(old >= 0))
+            old[:] = -1
+        if 2 * self._dropped > self._pool_used or (
+                self._dropped and self._pool_used + fresh._pool_used > len(self.pool)):  # rather than grow it
+            self._compact()
+        fresh._tile_of[fresh._tile_of >= 0] += self._pool_used  # its filled tiles (small worlds') join the pool
+        self._store_pool(fresh.pool[:fresh._pool_used])
         pieces, at, fresh_counts = [], 0, fresh._tile_counts()
         for j, b in enumerate(idx.tolist()):
             pieces += [self._tile_of[at:bounds[b]], fresh._tile_of[fresh._tile_offsets[j]:][:fresh_counts[j]]]
@@ -454,17 +460,20 @@ class CoverageGrid:
         self.count[idx], self.swept[idx], self._started[idx], self._started_all = 0, 0, False, False
         self._cells, self._none_coverable = np.maximum(self.total, 1), bool((self.total == 0).any())
         self._per_robot = (self.origins, self.shapes.astype(float), self._tile_offsets, self._tile_cols)
-        if 2 * self._dropped > self._pool_used:
-            self._compact()
 
     def _tile_counts(self):
         """(B,) how many tiles each world's grid has."""
         return -(-self.shapes[:, 0] // TILE_ROWS) * self._tile_cols
 
     def _compact(self):
-        """Move the allocated tiles to the front of the pool, in tile order, forgetting dropped ones."""
+        """Move the allocated tiles to the front of the pool, in pool order, forgetting dropped ones
+        (1,024 tiles, 8 MB, at a time: each goes to a slot at or before its own)."""
         live = np.flatnonzero(self._tile_of >= 0)
-        self.pool[: len(live)] = self.pool[self._tile_of[live]]
+        live = live[np.argsort(self._tile_of[live], kind="stable")]
+        slots = self._tile_of[live]
+        for at in range(0, len(live), 1024):
+            chunk = slots[at:at + 1024]
+            self.pool[at:at + len(chunk)] = self.pool[chunk]
         self._tile_of[live] = np.arange(len(live))
         self._pool_used, self._dropped = len(live), 0
 
