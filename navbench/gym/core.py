@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navbench.metrics.coverage import COVERAGE_TASKS, CoverageGrid
+from navbench.metrics.coverage import COVERAGE_TASKS, PREFILL_AFTER_S, CoverageGrid
 from navbench.world import epuck
 from navbench.world.sensors import SensorConfig
 from navbench.world.sim import PHYSICS, Simulation
@@ -244,7 +244,8 @@ class Batch:
         self.collisions = np.zeros(n, dtype=np.int64)
         self.in_contact = np.zeros(n, dtype=bool)
         self.time_to_goal = np.full(n, np.nan)
-        self.coverage = CoverageGrid(worlds) if self.opts.task in COVERAGE_TASKS else None
+        self.coverage_prefill = self._episode_steps * epuck.CONTROL_STEP >= PREFILL_AFTER_S
+        self.coverage = CoverageGrid(worlds, prefill=self.coverage_prefill) if self.opts.task in COVERAGE_TASKS else None
         raw = self.sim.observe()
         self._begin(np.arange(n), raw)
         return self._observation(raw)
@@ -261,7 +262,7 @@ class Batch:
         self.in_contact[rows] = False
         self.time_to_goal[rows] = np.nan
         if self.coverage is not None:
-            self.coverage.replace(rows, worlds)
+            self.coverage.replace(rows, worlds, prefill=self.coverage_prefill)
         self._begin(rows, raw)
         return self._observation(raw)
 

@@ -46,6 +46,9 @@ TILE_WORDS = 4  #: 64-bit words per tile row (256 samples)
 #: a world of at most this many tiles (2 MB: 5.12 m x 5.12 m) gets all of them filled at set-up, in one
 #: pass (cheaper than filling them a few at a time as the robot reaches them); larger worlds fill lazily
 PREFILL_TILES = 256
+#: s of simulated time from which filling at set-up pays: it costs about 10 ms a 5 m room and saves about
+#: 2.3 us a robot-step at 64 worlds (docs/speed.md, 2026-12-18), even after about 4,300 steps (138 s)
+PREFILL_AFTER_S = 150.0
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 #: the tasks whose runs measure coverage: only their worlds get a coverage grid (episode loop, gym);
 #: a run of any other task measures none (its :data:`COVERAGE_METRICS` are NaN, its coverage series empty)
@@ -191,13 +194,16 @@ def capsule_rows(e, dx, dy, radius):
 class CoverageGrid:
     """Covered samples of B worlds (``standoff``: m, scalar or (B,)).
 
+    ``prefill`` (bool or (B,)): the worlds whose tiles are filled at set-up if they are small
+    (:data:`PREFILL_TILES`; the same bits as filling them as the robot reaches them, sooner: callers
+    pass False for runs shorter than :data:`PREFILL_AFTER_S`).
     ``update(p0 (B, 2), p1 (B, 2), active (B,))`` marks the capsules of radius ``radius`` from
     p0 to p1 (consecutive poses); ``fraction`` (B,) is the covered share of the coverable samples
     in [0, 1] (NaN where nothing is coverable); ``count`` (B,) the covered samples, ``swept`` (B,)
     the samples the steps swept with repeats, ``total`` (B,) the coverable ones.
     """
 
-    def __init__(self, worlds, standoff=0.02, resolution=RESOLUTION, radius=BODY_RADIUS):
+    def __init__(self, worlds, standoff=0.02, resolution=RESOLUTION, radius=BODY_RADIUS, prefill=True):
         self.radius, self.res = float(radius), float(resolution)
         n = len(worlds)
         standoffs = np.broadcast_to(np.asarray(standoff, dtype=float), (n,))
@@ -222,7 +228,8 @@ class CoverageGrid:
         self._started_all = n == 0
         #: per robot: grid origin (B, 2) m, rows and columns (B, 2), first tile (B,), tile columns (B,)
         self._per_robot = (self.origins, self.shapes.astype(float), self._tile_offsets, self._tile_cols)
-        self._fill_worlds(np.flatnonzero(tiles.prod(axis=1) <= PREFILL_TILES))
+        prefill = np.broadcast_to(np.asarray(prefill, dtype=bool), (n,))
+        self._fill_worlds(np.flatnonzero((tiles.prod(axis=1) <= PREFILL_TILES) & prefill))
 
     @property
     def fraction(self):
@@ -420,7 +427,7 @@ class CoverageGrid:
         self.pool[self._pool_used:need] = tiles
         self._pool_used = need
 
-    def replace(self, indices, worlds, standoff=0.02):
+    def replace(self, indices, worlds, standoff=0.02, prefill=True):
         """Fresh, uncovered grids of ``worlds`` in place of worlds ``indices`` (the others keep theirs).
 
         Costs what the new worlds need, not a rebuild: their tile slots are spliced into
@@ -433,7 +440,8 @@ class CoverageGrid:
         order = np.argsort(idx, kind="stable")
         idx, worlds = idx[order], [list(worlds)[j] for j in order.tolist()]
         standoffs = np.broadcast_to(np.asarray(standoff, dtype=float), (len(worlds),))[order]
-        fresh = CoverageGrid(worlds, standoffs, self.res, self.radius)
+        prefill = np.broadcast_to(np.asarray(prefill, dtype=bool), (len(worlds),))[order]
+        fresh = CoverageGrid(worlds, standoffs, self.res, self.radius, prefill)
         counts = self._tile_counts()
         bounds = np.append(self._tile_offsets, self._tile_offsets[-1] + counts[-1])
         for b in idx.tolist():  # the replaced worlds' tiles are dropped first, so the pool can make room
@@ -512,7 +520,7 @@ def _blocks(mask, factor):
 def coverable_mask(world, standoff=0.02, factor=8):
     """(mask, x0, y0, cell) for display: :meth:`CoverageGrid.world_grid`'s coverable cells of
     ``factor`` x ``factor`` samples (1 cm by default) and the first cell's centre (m)."""
-    grid = CoverageGrid([world], standoff)
+    grid = CoverageGrid([world], standoff, prefill=False)
     cell = factor * grid.res
     x0, y0 = (grid.origins[0] + cell / 2).tolist()
     return grid.world_grid(0, factor)[0], x0, y0, cell
