@@ -479,6 +479,16 @@ def goal_controllers():
     return [name for name, cls in available().items() if cls.task == "goal"]
 
 
+def _alternating_medians(episodes, repeats):
+    """{name: median s per control step} of each batch of ``episodes`` ({name: [Episode]}), timed in
+    ``repeats`` rounds that each time every batch once, in turn (so that load drift hits all alike)."""
+    times = {name: [] for name in episodes}
+    for _ in range(repeats):
+        for name, batch in episodes.items():
+            times[name].append(time_episodes(batch, repeats=1))
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
 def controller_result(steps, repeats=3, log=print):
     """Each goal controller's 64-world episode step against ``braitenberg_lidar``'s, in alternating rounds.
 
@@ -492,13 +502,8 @@ def controller_result(steps, repeats=3, log=print):
     names = [CONTROLLER_BASELINE, *goal_controllers()]
     episodes = {name: [Episode(name, _goal_room(s), seed=s, duration=n_steps * CONTROL_STEP, task="coverage")
                        for s in range(CONTROLLER_ROOMS)] for name in names}
-    times = {name: [] for name in names}
-    for _ in range(repeats):
-        for name in names:
-            times[name].append(time_episodes(episodes[name], repeats=1))
-    base = statistics.median(times[CONTROLLER_BASELINE])
-    out = {name: {"step_ms": statistics.median(t) * 1e3, "over_baseline": statistics.median(t) / base}
-           for name, t in times.items()}
+    steps_s = _alternating_medians(episodes, repeats)
+    out = {name: {"step_ms": t * 1e3, "over_baseline": t / steps_s[CONTROLLER_BASELINE]} for name, t in steps_s.items()}
     log("controllers (64 worlds, ms/step, x braitenberg_lidar): "
         + ", ".join(f"{n} {r['step_ms']:.2f} ({r['over_baseline']:.2f}x)" for n, r in out.items()))
     return out
@@ -527,13 +532,8 @@ def coverage_controller_result(steps, repeats=3, log=print, names=None, scenario
     names = [scenario, *(new_coverage_controllers() if names is None else names)]
     episodes = {name: mix if name == scenario else [dataclasses.replace(e, algorithm=name) for e in mix]
                 for name in names}
-    times = {name: [] for name in names}
-    for _ in range(repeats):
-        for name in names:
-            times[name].append(time_episodes(episodes[name], repeats=1))
-    base = statistics.median(times[scenario])
-    out = {name: {"step_ms": statistics.median(t) * 1e3, "over_vacuum_64": statistics.median(t) / base}
-           for name, t in times.items()}
+    steps_s = _alternating_medians(episodes, repeats)
+    out = {name: {"step_ms": t * 1e3, "over_vacuum_64": t / steps_s[scenario]} for name, t in steps_s.items()}
     log(f"coverage controllers ({len(mix)} worlds of scenario 3, ms/step, x its study mix): "
         + ", ".join(f"{n} {r['step_ms']:.2f} ({r['over_vacuum_64']:.2f}x)" for n, r in out.items()))
     return out
