@@ -18,8 +18,8 @@ import numpy as np
 
 from navbench.algorithms import registry
 from navbench.algorithms.base import INPUTS, TASKS
-from navbench.metrics.coverage import (COVERAGE_TASKS, PREFILL_AFTER_S, RESOLUTION, THRESHOLDS, TILE_ROWS, TILE_WORDS,
-                                       CoverageGrid, grid_shape)
+from navbench.metrics.coverage import (COVERAGE_TASKS, RESOLUTION, THRESHOLDS, TILE_ROWS, TILE_WORDS, CoverageGrid,
+                                       grid_shape)
 from navbench.metrics.motion import MotionMetrics
 from navbench.metrics.navigation import barn_score, shortest_path_length, spl
 from navbench.metrics.tasks import line_scores, wall_score
@@ -483,7 +483,7 @@ class _BatchCoverage:
         if len(self.rows):
             self.grid = CoverageGrid([items[b][0].world for b in self.rows],
                                      standoff=np.array([items[b][0].standoff for b in self.rows]),
-                                     prefill=[items[b][0].duration >= PREFILL_AFTER_S for b in self.rows])
+                                     duration=[items[b][0].duration for b in self.rows])
             start = pose[self.rows, :2]
             self.grid.update(start, start)
 

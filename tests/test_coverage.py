@@ -241,25 +241,23 @@ def test_small_worlds_tiles_are_filled_at_set_up_large_ones_lazily():
     assert np.bitwise_count(grid.pool[:grid._pool_used]).sum() == grid.total[0]
 
 
-def test_set_up_fill_is_only_for_runs_long_enough_to_repay_it(monkeypatch):
+def test_set_up_fill_is_only_for_runs_long_enough_to_repay_it():
     """Short runs (under PREFILL_AFTER_S) fill tiles as the robot reaches them; both ways mark the same."""
     from navbench import episode
     from navbench.metrics.coverage import PREFILL_AFTER_S
 
     small = World(walls=[arena_walls(5.0, 5.0)], start=(2.5, 2.5, 0.0))
-    lazy = CoverageGrid([small, small], prefill=[False, True])
+    lazy = CoverageGrid([small, small], duration=[PREFILL_AFTER_S - 0.032, PREFILL_AFTER_S])
     assert (lazy._tile_of[:lazy._tile_counts()[0]] < 0).all() and (lazy._tile_of[lazy._tile_counts()[0]:] >= 0).all()
     path = np.array([[2.5, 2.5], [2.6, 2.5], [2.6, 2.7], [2.45, 2.6]])
     lazy.update_steps(np.repeat(path[:, None], 2, axis=1))
     assert lazy.count[0] == lazy.count[1] and lazy.swept[0] == lazy.swept[1]
-    lazy.replace([1], [small], prefill=False)
+    lazy.replace([1], [small], duration=1.0)
     assert (lazy._tile_of[lazy._tile_counts()[0]:] < 0).all()
-    asked = []
-    monkeypatch.setattr(episode, "CoverageGrid", lambda *a, prefill, **k: asked.append(list(prefill)) or
-                        CoverageGrid(*a, prefill=prefill, **k))
     runs = [episode.Episode("random", small, seed=1, duration=d, task="coverage") for d in (0.064, PREFILL_AFTER_S)]
-    episode._BatchCoverage([(run, None, None, "coverage") for run in runs], np.array([small.start] * 2))
-    assert asked == [[False, True]]
+    grid = episode._BatchCoverage([(run, None, None, "coverage") for run in runs], np.array([small.start] * 2)).grid
+    tiles = grid._tile_counts()[0]
+    assert (grid._tile_of[:tiles] >= 0).sum() < tiles and (grid._tile_of[tiles:] >= 0).all()  # the loop passes durations
 
 
 def test_a_world_without_coverable_samples_has_nan_coverage():

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navbench.metrics.coverage import COVERAGE_TASKS, PREFILL_AFTER_S, CoverageGrid
+from navbench.metrics.coverage import COVERAGE_TASKS, CoverageGrid
 from navbench.world import epuck
 from navbench.world.sensors import SensorConfig
 from navbench.world.sim import PHYSICS, Simulation
@@ -220,6 +220,7 @@ class Batch:
         self.opts = opts
         self.config = opts.sensor_config()
         self._task, self._observed, self._episode_steps = opts.task, opts.observed, opts.episode_steps
+        self.episode_s = self._episode_steps * epuck.CONTROL_STEP  #: s, an episode's simulated length
         self._frame = "odometry" if opts.localisation == "odometry" else "pose"  # the goal's robot frame
         self.sim = None
         self.coverage = None
@@ -244,8 +245,7 @@ class Batch:
         self.collisions = np.zeros(n, dtype=np.int64)
         self.in_contact = np.zeros(n, dtype=bool)
         self.time_to_goal = np.full(n, np.nan)
-        self.coverage_prefill = self._episode_steps * epuck.CONTROL_STEP >= PREFILL_AFTER_S
-        self.coverage = CoverageGrid(worlds, prefill=self.coverage_prefill) if self.opts.task in COVERAGE_TASKS else None
+        self.coverage = CoverageGrid(worlds, duration=self.episode_s) if self.opts.task in COVERAGE_TASKS else None
         raw = self.sim.observe()
         self._begin(np.arange(n), raw)
         return self._observation(raw)
@@ -262,7 +262,7 @@ class Batch:
         self.in_contact[rows] = False
         self.time_to_goal[rows] = np.nan
         if self.coverage is not None:
-            self.coverage.replace(rows, worlds, prefill=self.coverage_prefill)
+            self.coverage.replace(rows, worlds, duration=self.episode_s)
         self._begin(rows, raw)
         return self._observation(raw)
 

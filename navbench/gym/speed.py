@@ -44,7 +44,7 @@ def _engine(env, n, task):
     batch = env.batch
     sim = Simulation(batch.worlds, seeds=batch.seeds, sensors=batch.config, physics=batch.opts.physics)
     goals = batch.goals.copy()
-    coverage = CoverageGrid(batch.worlds, prefill=batch.coverage_prefill) if task in COVERAGE_TASKS else None
+    coverage = CoverageGrid(batch.worlds, duration=batch.episode_s) if task in COVERAGE_TASKS else None
     last = [sim.observe()["pose"]]
     if coverage is not None:
         coverage.update(last[0][:, :2], last[0][:, :2])

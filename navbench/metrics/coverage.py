@@ -194,16 +194,16 @@ def capsule_rows(e, dx, dy, radius):
 class CoverageGrid:
     """Covered samples of B worlds (``standoff``: m, scalar or (B,)).
 
-    ``prefill`` (bool or (B,)): the worlds whose tiles are filled at set-up if they are small
-    (:data:`PREFILL_TILES`; the same bits as filling them as the robot reaches them, sooner: callers
-    pass False for runs shorter than :data:`PREFILL_AFTER_S`).
+    ``duration`` (s, scalar or (B,)): how long each world's run lasts; a small world
+    (:data:`PREFILL_TILES`) whose run lasts at least :data:`PREFILL_AFTER_S` gets its tiles filled at
+    set-up (the same bits as filling them as the robot reaches them, sooner).
     ``update(p0 (B, 2), p1 (B, 2), active (B,))`` marks the capsules of radius ``radius`` from
     p0 to p1 (consecutive poses); ``fraction`` (B,) is the covered share of the coverable samples
     in [0, 1] (NaN where nothing is coverable); ``count`` (B,) the covered samples, ``swept`` (B,)
     the samples the steps swept with repeats, ``total`` (B,) the coverable ones.
     """
 
-    def __init__(self, worlds, standoff=0.02, resolution=RESOLUTION, radius=BODY_RADIUS, prefill=True):
+    def __init__(self, worlds, standoff=0.02, resolution=RESOLUTION, radius=BODY_RADIUS, duration=math.inf):
         self.radius, self.res = float(radius), float(resolution)
         n = len(worlds)
         standoffs = np.broadcast_to(np.asarray(standoff, dtype=float), (n,))
@@ -228,8 +228,8 @@ class CoverageGrid:
         self._started_all = n == 0
         #: per robot: grid origin (B, 2) m, rows and columns (B, 2), first tile (B,), tile columns (B,)
         self._per_robot = (self.origins, self.shapes.astype(float), self._tile_offsets, self._tile_cols)
-        prefill = np.broadcast_to(np.asarray(prefill, dtype=bool), (n,))
-        self._fill_worlds(np.flatnonzero((tiles.prod(axis=1) <= PREFILL_TILES) & prefill))
+        long_runs = np.broadcast_to(np.asarray(duration, dtype=float), (n,)) >= PREFILL_AFTER_S
+        self._fill_worlds(np.flatnonzero((tiles.prod(axis=1) <= PREFILL_TILES) & long_runs))
 
     @property
     def fraction(self):
@@ -427,7 +427,7 @@ class CoverageGrid:
         self.pool[self._pool_used:need] = tiles
         self._pool_used = need
 
-    def replace(self, indices, worlds, standoff=0.02, prefill=True):
+    def replace(self, indices, worlds, standoff=0.02, duration=math.inf):
         """Fresh, uncovered grids of ``worlds`` in place of worlds ``indices`` (the others keep theirs).
 
         Costs what the new worlds need, not a rebuild: their tile slots are spliced into
@@ -440,8 +440,8 @@ class CoverageGrid:
         order = np.argsort(idx, kind="stable")
         idx, worlds = idx[order], [list(worlds)[j] for j in order.tolist()]
         standoffs = np.broadcast_to(np.asarray(standoff, dtype=float), (len(worlds),))[order]
-        prefill = np.broadcast_to(np.asarray(prefill, dtype=bool), (len(worlds),))[order]
-        fresh = CoverageGrid(worlds, standoffs, self.res, self.radius, prefill)
+        durations = np.broadcast_to(np.asarray(duration, dtype=float), (len(worlds),))[order]
+        fresh = CoverageGrid(worlds, standoffs, self.res, self.radius, durations)
         counts = self._tile_counts()
         bounds = np.append(self._tile_offsets, self._tile_offsets[-1] + counts[-1])
         for b in idx.tolist():  # the replaced worlds' tiles are dropped first, so the pool can make room
@@ -520,7 +520,7 @@ def _blocks(mask, factor):
 def coverable_mask(world, standoff=0.02, factor=8):
     """(mask, x0, y0, cell) for display: :meth:`CoverageGrid.world_grid`'s coverable cells of
     ``factor`` x ``factor`` samples (1 cm by default) and the first cell's centre (m)."""
-    grid = CoverageGrid([world], standoff, prefill=False)
+    grid = CoverageGrid([world], standoff, duration=0.0)  # a picture: no run repays a fill
     cell = factor * grid.res
     x0, y0 = (grid.origins[0] + cell / 2).tolist()
     return grid.world_grid(0, factor)[0], x0, y0, cell

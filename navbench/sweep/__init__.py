@@ -232,7 +232,7 @@ def _setup_seconds(runs, worlds, generation, workers):
     the worlds' generation (``generation``, s: once here, again in the workers), each coverage run's
     coverage mask, and each goal world's shortest path (cached per world in a worker); plus the workers'
     start and the report's plots (:data:`WORKER_START_S`, :data:`PLOTS_S_PER_CONDITION`)."""
-    from navbench.metrics.coverage import PREFILL_AFTER_S, CoverageGrid
+    from navbench.metrics.coverage import CoverageGrid
     from navbench.metrics.navigation import shortest_path_length
 
     tasks = [_task(r) for r in runs]
@@ -246,7 +246,7 @@ def _setup_seconds(runs, worlds, generation, workers):
         if run.world.label not in timed:
             started = time.perf_counter()
             if run.world.label in coverage_conditions:
-                CoverageGrid([world], standoff=run.standoff, prefill=run.duration >= PREFILL_AFTER_S)
+                CoverageGrid([world], standoff=run.standoff, duration=run.duration)
             mask = time.perf_counter() - started
             started = time.perf_counter()
             if run.world.label in goal_conditions and world.goal is not None:
