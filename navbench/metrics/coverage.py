@@ -374,7 +374,7 @@ class CoverageGrid:
         as :meth:`_allocate` of those tiles), world by world through a dense (rows, words) array:
         a run's inner words set whole, its end words ORed."""
         counts = self._tile_counts()[worlds]  # room for a quarter more (untouched pages): a few replaced worlds
-        self._store_pool(np.zeros((0, _TILE), dtype=np.uint64), reserve=int(counts.sum()) * 5 // 4)
+        self._reserve(int(counts.sum()) * 5 // 4)
         for b, n in zip(worlds.tolist(), counts.tolist()):
             if n == 0:
                 continue
@@ -416,16 +416,19 @@ class CoverageGrid:
         self._tile_of[tiles] = self._pool_used + np.arange(len(tiles))
         self._store_pool(bits.reshape(len(tiles), _TILE))
 
-    def _store_pool(self, tiles, reserve=0):
-        """Append ``tiles`` (n, TILE_ROWS * TILE_WORDS) uint64 to the pool (grown by doubling, or to
-        room for ``reserve`` more tiles at once)."""
-        need = self._pool_used + len(tiles)
-        if max(need, self._pool_used + reserve) > len(self.pool):
-            grown = np.zeros((max(need, self._pool_used + reserve, 2 * len(self.pool), 16), _TILE), dtype=np.uint64)
+    def _reserve(self, n):
+        """Room in the pool for ``n`` more tiles (grown by doubling at least)."""
+        need = self._pool_used + n
+        if need > len(self.pool):
+            grown = np.zeros((max(need, 2 * len(self.pool), 16), _TILE), dtype=np.uint64)
             grown[: self._pool_used] = self.pool[: self._pool_used]
             self.pool = grown
-        self.pool[self._pool_used:need] = tiles
-        self._pool_used = need
+
+    def _store_pool(self, tiles):
+        """Append ``tiles`` (n, TILE_ROWS * TILE_WORDS) uint64 to the pool."""
+        self._reserve(len(tiles))
+        self.pool[self._pool_used:self._pool_used + len(tiles)] = tiles
+        self._pool_used += len(tiles)
 
     def replace(self, indices, worlds, standoff=0.02, duration=math.inf):
         """Fresh, uncovered grids of ``worlds`` in place of worlds ``indices`` (the others keep theirs).
