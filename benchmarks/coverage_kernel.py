@@ -7,7 +7,14 @@ last ``--window`` steps (after the rest were marked, untimed): the new kernel in
 blocks of moves (``navbench.episode.coverage_block``), the old one step by step, as each loop ran
 it. Reports us per step and new / old, and each kernel's set-up (building the grid) in ms.
 
+``--against REV`` compares the working tree's kernel with the (block-stepping) kernel of another
+revision instead, at 64 worlds, in lockstep: both grids advance over the same steps, each running
+``--turn`` steps alone per turn (process time), the turns alternating, so a shared machine's load
+falls on both alike (whole separate replays, as above, swing by 20 % under load); every block's
+per-move counts and the final counts and swept counts must be identical.
+
     python benchmarks/coverage_kernel.py [--steps 3000] [--window 300] [--repeats 5] [--json]
+    python benchmarks/coverage_kernel.py --against main [--steps 3000] [--window 300] [--repeats 2] [--turn 60]
 """
 
 from __future__ import annotations
@@ -27,10 +34,10 @@ import numpy as np
 OLD_COMMIT = "c46f3fa"  # the 1 cm capsule-centre kernel of metric version 2
 
 
-def old_kernel_module():
-    """navbench/metrics/coverage.py at :data:`OLD_COMMIT`, imported as a private module."""
+def old_kernel_module(revision=OLD_COMMIT):
+    """navbench/metrics/coverage.py at ``revision`` (default :data:`OLD_COMMIT`), imported as a private module."""
     root = Path(__file__).resolve().parents[1]
-    source = subprocess.run(["git", "-C", str(root), "show", f"{OLD_COMMIT}:navbench/metrics/coverage.py"],
+    source = subprocess.run(["git", "-C", str(root), "show", f"{revision}:navbench/metrics/coverage.py"],
                             check=True, capture_output=True, text=True).stdout
     path = Path(tempfile.mkdtemp()) / "old_coverage.py"
     path.write_text(source)
@@ -108,18 +115,70 @@ def compare(worlds, standoffs, poses, window, repeats, log=print):
     return cases
 
 
+def lockstep(worlds, standoffs, poses, window, repeats, revision, turn, log=print):
+    """{case: {"new_us", "rev_us", "new_over_rev", "median_turn"}} for 64 worlds fresh and late: the working
+    tree's kernel against ``revision``'s, in the loop's blocks, ``turn`` steps a turn, alternating."""
+    from navbench.episode import coverage_block
+    from navbench.metrics.coverage import CoverageGrid
+
+    kernels = {"new": CoverageGrid, "rev": old_kernel_module(revision).CoverageGrid}
+    if not hasattr(kernels["rev"], "update_steps"):
+        raise SystemExit(f"coverage_kernel: {revision}'s kernel does not step in blocks (compare it without --against)")
+    block, steps = coverage_block(len(worlds)), len(poses) - 1
+    cases = {}
+    for label, (first, last) in (("fresh", (0, window)), ("late", (steps - window, steps))):
+        total, ratios = dict.fromkeys(kernels, 0.0), []
+        for round_ in range(repeats):
+            grids = {name: make(worlds, standoffs, duration=3600.0) for name, make in kernels.items()}
+            for grid in grids.values():
+                grid.update(poses[0], poses[0])
+                for k in range(0, first, block):
+                    grid.update_steps(poses[k:min(k + block, first) + 1])
+            for i, at in enumerate(range(first, last, turn)):
+                times, counts = {}, {}
+                for name in (list(kernels) if (i + round_) % 2 == 0 else list(kernels)[::-1]):
+                    t0 = time.process_time()
+                    counts[name] = [grids[name].update_steps(poses[k:min(k + block, at + turn, last) + 1])
+                                    for k in range(at, min(at + turn, last), block)]
+                    times[name] = time.process_time() - t0
+                    total[name] += times[name]
+                ratios.append(times["new"] / times["rev"])
+                if not all(np.array_equal(a, b) for a, b in zip(counts["new"], counts["rev"])):
+                    raise SystemExit(f"coverage_kernel: per-move counts differ from {revision}'s at steps {at}-{at + turn}")
+            if not all(np.array_equal(getattr(grids["new"], f), getattr(grids["rev"], f)) for f in ("count", "swept")):
+                raise SystemExit(f"coverage_kernel: counts or swept counts differ from {revision}'s")
+        new, rev = (total[name] / (repeats * (last - first)) for name in kernels)
+        cases[f"{len(worlds)}_{label}"] = res = {"new_us": new * 1e6, "rev_us": rev * 1e6, "new_over_rev": new / rev,
+                                                 "median_turn": statistics.median(ratios)}
+        log(f"{len(worlds):2d} worlds, {label:5s} (steps {first}-{last}): new {res['new_us']:7.1f} us, {revision} "
+            f"{res['rev_us']:7.1f} us, new/{revision} {res['new_over_rev']:.3f} (median turn {res['median_turn']:.3f}), "
+            "counts identical")
+    return cases
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--window", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--against", metavar="REV", help="lockstep against this revision's kernel instead of the old one")
+    parser.add_argument("--turn", type=int, default=60, help="steps each kernel runs alone per lockstep turn")
     args = parser.parse_args(argv)
     if not 0 < args.window <= args.steps:
         parser.error("--window must be in 1..--steps")
+    if args.turn < 1:
+        parser.error("--turn must be at least 1")
+    if args.against and subprocess.run(["git", "-C", str(Path(__file__).resolve().parents[1]), "rev-parse", "--verify",
+                                        "--quiet", f"{args.against}^{{commit}}"], capture_output=True).returncode:
+        parser.error(f"--against: no such revision {args.against!r}")
     worlds, standoffs, poses = record(args.steps)
-    cases = compare(worlds, standoffs, poses, args.window, args.repeats,
-                    log=(lambda *_: None) if args.json else print)
+    log = (lambda *_: None) if args.json else print
+    if args.against:
+        cases = lockstep(worlds, standoffs, np.ascontiguousarray(poses), args.window, args.repeats, args.against,
+                         args.turn, log)
+    else:
+        cases = compare(worlds, standoffs, poses, args.window, args.repeats, log)
     if args.json:
         json.dump(cases, sys.stdout, indent=1)
     return 0
