@@ -440,7 +440,7 @@ def test_only_coverage_runs_get_a_grid_and_each_row_is_the_same_alone_and_beside
 def test_the_kernels_off_capsule_rows_are_the_comparison_they_replace():
     rng = np.random.default_rng(1000)
     for _ in range(200):
-        w = int(rng.integers(1, 90))
+        w = int(rng.integers(1, 200))  # with a table and (past _OFF_TABLE_ROWS) without
         first_row = np.floor(rng.random((5, 1)) * 50)
         j0 = np.floor(rng.random((3, 5, 1)) * 60)  # some below the first row, some rows past the last
         j1 = j0 + np.floor(rng.random((3, 5, 1)) * 80) - 10

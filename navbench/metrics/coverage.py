@@ -608,12 +608,17 @@ def _crescents(a, b, shape, r, fresh):
 
 
 _OFF = {}  # W -> ((W + 1)^2, W) bool: row [lo (W + 1) + h] is w < lo or w >= h; a few recent W kept
+_OFF_TABLE_ROWS = 96  #: the widest W with a table (1 MB at 100); wider blocks (a lone robot's 32 moves span
+#: 60-170 rows, a different W nearly every block) compare instead of building a table of megabytes a block
 
 
 def _off_rows(lo, hi, w):
     """(N, K, W) bool: the row offsets 0..W-1 below ``lo`` or above ``hi`` (N, K, 1), integers as
     floats (a row's offset from its robot's first row), by one row lookup in a kept table (a
-    broadcast comparison costs several times more)."""
+    broadcast comparison costs several times more at 64 robots) for W up to :data:`_OFF_TABLE_ROWS`."""
+    if w > _OFF_TABLE_ROWS:
+        offsets = np.arange(w, dtype=float)
+        return (offsets < lo) | (offsets > hi)
     table = _OFF.get(w)
     if table is None:
         if len(_OFF) >= 8:
