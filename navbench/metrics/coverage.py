@@ -608,8 +608,8 @@ def _crescents(a, b, shape, r, fresh):
 
 
 _OFF = {}  # W -> ((W + 1)^2, W) bool: row [lo (W + 1) + h] is w < lo or w >= h; a few recent W kept
-_OFF_TABLE_ROWS = 96  #: the widest W with a table (1 MB at 100); wider blocks (a lone robot's 32 moves span
-#: 60-170 rows, a different W nearly every block) compare instead of building a table of megabytes a block
+_OFF_TABLE_ROWS = 96  #: the widest W with a table (0.9 MB); wider blocks (a lone robot's 32 moves span 59-141
+#: rows in the vacuum bench, a new W in 93 % of its blocks) compare instead of building a table of megabytes
 
 
 def _off_rows(lo, hi, w):
