@@ -208,24 +208,37 @@ def merge_cells(cells):
         if i != j:
             near[int(i)].add(int(j))
     alive = set(range(len(cells)))
+    version = [0] * len(cells)  # bumped when a cell grows: what is remembered of it is then stale
+    shared_memo, refused = {}, set()  # (i, version, j, version) -> shared boundary (m); unions not x-monotone
+
+    def shared_length(i, j):
+        key = (i, version[i], j, version[j])
+        if key not in shared_memo:
+            shared_memo[key] = cells[i].boundary.intersection(cells[j].boundary).length
+        return shared_memo[key]
+
     merged = True
     while merged:
         merged = False
         for i in sorted(alive, key=lambda k: (_width(cells[k]), k)):
             if i not in alive:
                 continue
-            shared = {j: cells[i].boundary.intersection(cells[j].boundary).length for j in near[i]}
+            shared = {j: shared_length(i, j) for j in near[i]}
             for j in sorted((j for j in shared if shared[j] > GRID), key=lambda j: (-shared[j], j)):
+                if (i, version[i], j, version[j]) in refused:
+                    continue
                 union = shapely.set_precision(cells[i].union(cells[j]), GRID)
-                if union.geom_type == "Polygon" and _x_monotone(union):
-                    cells[i] = union
-                    near[i] = (near[i] | near.pop(j)) - {i, j}
-                    for k in near[i]:
-                        near[k].discard(j)
-                        near[k].add(i)
-                    alive.discard(j)
-                    merged = True
-                    break
+                if not (union.geom_type == "Polygon" and _x_monotone(union)):
+                    refused.add((i, version[i], j, version[j]))
+                    continue
+                cells[i], version[i] = union, version[i] + 1
+                near[i] = (near[i] | near.pop(j)) - {i, j}
+                for k in near[i]:
+                    near[k].discard(j)
+                    near[k].add(i)
+                alive.discard(j)
+                merged = True
+                break
     return [cells[i] for i in sorted(alive)]
 
 
@@ -297,17 +310,53 @@ def _slice_spans(ring, xs):
 
 
 def along_ring(ring, a, b):
-    """Points (K, 2) from ``a`` to ``b`` (on or near the ring) along the shorter way round ``ring``."""
-    line = LineString(ring.coords)
+    """Points (K, 2) from ``a`` to ``b`` (on or near the ring) along the shorter way round ``ring``
+    (a :class:`RingLine`, or a LinearRing)."""
+    line = ring if isinstance(ring, RingLine) else RingLine(ring)
     total = line.length
-    sa, sb = line.project(Point(a)), line.project(Point(b))
+    sa, sb = line.project(a, b)
     forward = (sb - sa) % total
     if forward <= total - forward:
         spans = [(sa, sb)] if sb >= sa else [(sa, total), (0.0, sb)]
     else:
         spans = [(sa, sb)] if sb <= sa else [(sa, 0.0), (total, sb)]
-    pts = [shapely.get_coordinates(shapely.ops.substring(line, u, v)) for u, v in spans]
-    return np.vstack([a, *pts, b])
+    return np.vstack([a, *(line.substring(u, v) for u, v in spans), b])
+
+
+class RingLine:
+    """A ring as a LineString, with what :func:`shapely.ops.substring` computes on each call done
+    once: the vertices' arc lengths (m) summed the same way, so that :meth:`substring` returns the
+    same points, bit for bit, for a fraction of the cost (a cell's tours cut its ring once per lane)."""
+
+    def __init__(self, ring):
+        self.line = LineString(ring.coords)
+        self.length = self.line.length
+        coords = list(self.line.coords)
+        self.vertices = np.array(coords[:-1]).reshape(-1, 2)  # each segment's first vertex
+        along, at = [], 0
+        for p1, p2 in zip(coords, coords[1:]):
+            along.append(at)
+            at += ((p2[0] - p1[0]) ** 2 + (p2[1] - p1[1]) ** 2) ** 0.5
+        self.along = np.array(along, dtype=float)  # m, arc length at each first vertex
+
+    def project(self, *points):
+        """The arc lengths (m, Python floats) of the ring points nearest each point (2,)."""
+        return [float(s) for s in shapely.line_locate_point(self.line, shapely.points(np.array(points)))]
+
+    def substring(self, start, end):
+        """Points (K, 2) of ``shapely.ops.substring(line, start, end)`` for arc lengths in [0, length]."""
+        if start == end:
+            return shapely.get_coordinates(self.line.interpolate(start))
+        if start >= self.length and end >= self.length:
+            return shapely.get_coordinates(self.line.interpolate(self.length))
+        if start < 0 or end < 0:
+            return shapely.get_coordinates(shapely.ops.substring(self.line, start, end))
+        ends = shapely.get_coordinates(shapely.line_interpolate_point(self.line, [start, end]))
+        lo, hi = min(start, end), max(start, end)
+        inside = self.vertices[(lo < self.along) & (self.along < hi)]
+        if start > end:
+            return np.vstack([ends[0], inside[::-1], ends[1]])
+        return np.vstack([ends[0], inside, ends[1]])
 
 
 class CellTask:
@@ -321,6 +370,7 @@ class CellTask:
         self.lanes = lanes
         self.points = np.array([lanes[0, 0], lanes[0, 1], lanes[-1, 0], lanes[-1, 1]])
         self.configs = [0, 1, 2, 3]
+        self.ring = RingLine(cell.exterior)
         self._tours = {}
 
     def exit_of(self, entry):
@@ -341,7 +391,7 @@ class CellTask:
             for lane in self.lanes:
                 seg = lane if up else lane[::-1]
                 if parts:
-                    parts.append(along_ring(self.shape.exterior, parts[-1][-1], seg[0])[1:-1])
+                    parts.append(along_ring(self.ring, parts[-1][-1], seg[0])[1:-1])
                 parts.append(seg)
                 up = not up
             self._tours[entry] = np.vstack(parts)
@@ -535,8 +585,8 @@ def tour_cost(first, cost, entry, exit_, length, seq, cfg):
 def _two_opt(first, cost, entry, exit_, reverse, seq, cfg):
     """For each position i, reverse the run i..j that shortens the tour most (in place); True if any did."""
     moved, n = False, len(seq)
+    e, x = entry[seq, cfg], exit_[seq, cfg]
     for i in range(n):
-        e, x = entry[seq, cfg], exit_[seq, cfg]
         before = first if i == 0 else x[i - 1]
         tail_old, tail_new = np.zeros(n - i), np.zeros(n - i)  # to the entry after task j (none after the last)
         tail_old[:-1] = cost[x[i:-1], e[i + 1:]]
@@ -547,6 +597,7 @@ def _two_opt(first, cost, entry, exit_, reverse, seq, cfg):
             run = slice(i, i + k + 1)
             s, c = seq[run][::-1].copy(), cfg[run][::-1].copy()
             seq[run], cfg[run] = s, reverse[s, c]
+            e, x = entry[seq, cfg], exit_[seq, cfg]
             moved = True
     return moved
 
@@ -555,9 +606,9 @@ def _or_opt(first, cost, entry, exit_, length, reverse, seq, cfg):
     """Move runs of 1-3 tasks to where they shorten the tour most (a run either way round, a single
     task in any configuration), in place; True if any moved."""
     moved, n = False, len(seq)
+    e, x = entry[seq, cfg], exit_[seq, cfg]
     for m in (1, 2, 3):
         for i in range(n - m + 1):
-            e, x = entry[seq, cfg], exit_[seq, cfg]
             run_s, run_c = seq[i:i + m].copy(), cfg[i:i + m].copy()
             before = first if i == 0 else x[i - 1]
             saved = cost[before, e[i]] + _run_cost(cost, entry, exit_, length, run_s, run_c)
@@ -590,6 +641,7 @@ def _or_opt(first, cost, entry, exit_, length, reverse, seq, cfg):
                 rest_s, rest_c = seq[keep], cfg[keep]
                 seq[:] = np.concatenate([rest_s[:k], vs, rest_s[k:]])
                 cfg[:] = np.concatenate([rest_c[:k], vc, rest_c[k:]])
+                e, x = entry[seq, cfg], exit_[seq, cfg]
                 moved = True
     return moved
 
