@@ -36,7 +36,7 @@ def test_condition_plots_summarise_many_worlds(condition, monkeypatch):
     out, runs, coverage, traj = condition
     figures = {}
 
-    def keep(plt, fig, path, title, dpi=100):
+    def keep(plt, fig, path, title, dpi=100, layout=None):
         figures[path.name.split("_")[0]] = (fig, title)
         return path
 
@@ -99,3 +99,57 @@ def test_the_goal_plot_of_a_condition_mixing_tasks_draws_its_goal_runs_only(tmp_
     written = plots._goal_plot(plots._pyplot(), runs, "flat", tmp_path / "goal_flat.png")
     assert written and (tmp_path / "goal_flat.png").stat().st_size > 0
     assert drawn["ticks"] == ["bug2", "tangent_bug"] and "(12 runs in 2 worlds)" in drawn["title"]
+
+
+def test_one_patch_per_colour_fills_overlaps_and_leaves_holes():
+    from shapely.geometry import Polygon, box
+
+    from navbench.plot import _draw_polygons, _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(2, 1), dpi=50)
+    clockwise = Polygon([(1, 0), (1, 2), (3, 2), (3, 0)])  # overlaps the box below, wound the other way
+    ring = box(4, 0, 7, 3).difference(box(5, 1, 6, 2))  # a hole in the middle
+    _draw_polygons(ax, [box(0, 0, 2, 2), clockwise, ring], "k")
+    ax.set_xlim(0, 8)
+    ax.set_ylim(0, 4)
+    ax.set_position([0, 0, 1, 1])
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[:, :, 0]
+    plt.close(fig)
+
+    def pixel(x, y):  # data (m) -> the image's red channel there
+        return image[int((1 - y / 4) * image.shape[0]), int(x / 8 * image.shape[1])]
+
+    assert pixel(1.5, 1.0) == 0  # the overlap is filled
+    assert pixel(0.5, 1.0) == 0 and pixel(2.5, 1.0) == 0
+    assert pixel(5.5, 1.5) == 255  # the hole is not
+    assert pixel(4.5, 1.5) == 0 and pixel(7.5, 1.5) == 255
+
+
+@pytest.mark.parametrize("rows", [1, 4])
+def test_fixed_layout_keeps_every_title_in_the_figure_and_clear_of_the_others(rows):
+    from navbench.plot import _pyplot, draw_world
+
+    plt = _pyplot()
+    world = random_world(1500, size=(5.0, 5.0), clutter=0.1)
+    fig, axes = plt.subplots(rows, 2, figsize=(8, 4 * rows), squeeze=False)
+    for ax in axes.ravel():
+        draw_world(world, ax)
+        ax.set_title("algorithm, best of 6: coverage 0.50\n(world seed 2000, seed 0)", fontsize=9)
+    fig.suptitle("best and worst runs: clutter 0.10", y=1 - 0.1 / fig.get_size_inches()[1])
+    plots._fixed_layout(fig, *plots.TRAJECTORY_LAYOUT)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    texts = [fig._suptitle] + [ax.title for ax in fig.axes]
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    boxes += [ax.get_tightbbox(renderer) for ax in fig.axes]  # each panel with its tick labels
+    plt.close(fig)
+    for b in boxes:
+        assert page.x0 <= b.x0 and b.x1 <= page.x1 and page.y0 <= b.y0 and b.y1 <= page.y1
+    panels = boxes[len(texts):]
+    for i, a in enumerate(panels):
+        assert not boxes[0].overlaps(a)  # the figure's title is above every panel
+        for b in panels[i + 1:]:
+            assert not a.overlaps(b)

@@ -69,12 +69,33 @@ def _panels(plt, n, width, height):
     return fig, axes.ravel()[:n]
 
 
-def _save(plt, fig, path, title, dpi=100):
-    fig.suptitle(title)
-    fig.tight_layout()
+TRAJECTORY_LAYOUT = (0.6, 0.15, 0.6, 0.75, 0.35, 0.95)  #: in: left, right, bottom, top margins, gaps across, down
+HEATMAP_LAYOUT = (0.5, 0.7, 0.6, 0.6, 0.9, 0.8)  #: in: the same, room for each panel's colour bar
+
+
+def _save(plt, fig, path, title, dpi=100, layout=None):
+    """Title ``fig``, lay it out (``layout``: fixed margins and gaps, see :func:`_fixed_layout`; else
+    ``tight_layout``), write it to ``path`` and close it."""
+    if layout is None:
+        fig.suptitle(title)
+        fig.tight_layout()
+    else:
+        fig.suptitle(title, y=1 - 0.1 / fig.get_size_inches()[1])  # 0.1 in from the top, whatever the height
+        _fixed_layout(fig, *layout)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+def _fixed_layout(fig, left, right, bottom, top, across, down):
+    """Place a grid of panels with margins and gaps in inches (about what ``tight_layout`` finds for
+    the many-panel figures, which it measures by drawing them once more: 1-2 s of a 20-panel figure)."""
+    rows, cols = fig.axes[0].get_subplotspec().get_topmost_subplotspec().get_gridspec().get_geometry()
+    width, height = fig.get_size_inches()
+    panel_w = (width - left - right - (cols - 1) * across) / cols
+    panel_h = (height - bottom - top - (rows - 1) * down) / rows
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
+                        wspace=across / panel_w, hspace=down / panel_h)
 
 
 def _coverage_plot(plt, cov, condition, path):
@@ -144,7 +165,7 @@ def _trajectory_plot(plt, group, traj, worlds, condition, path):
             where = "" if _missing(run["world_seed"]) else f"world seed {int(run['world_seed'])}, "
             ax.set_title(f"{algorithm}, {label} of {len(runs)}: {score} {run[score]:.2f}\n({where}seed {run['seed']})",
                          fontsize=9)
-    return _save(plt, fig, path, f"best and worst runs: {condition}")
+    return _save(plt, fig, path, f"best and worst runs: {condition}", layout=TRAJECTORY_LAYOUT)
 
 
 def _missing(value):
@@ -183,7 +204,7 @@ def _heatmap(plt, group, traj, worlds, condition, path):
                           cmap="magma_r", norm=norm, alpha=0.85, zorder=7, interpolation="nearest")
         ax.set_title(f"{algorithm} ({runs[runs['algorithm'] == algorithm]['run_id'].nunique()} runs)", fontsize=9)
         fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="mean time per run in the 10 cm cell (s)")
-    return _save(plt, fig, path, f"time spent: {condition}, world {world_hash}")
+    return _save(plt, fig, path, f"time spent: {condition}, world {world_hash}", layout=HEATMAP_LAYOUT)
 
 
 def _goal_plot(plt, group, condition, path):
