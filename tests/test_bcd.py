@@ -110,3 +110,16 @@ def test_the_task_order_is_near_the_optimum_and_beats_the_greedy_one(monkeypatch
         greedy_gaps.append(tour_cost(0, cost, entry, exit_, length, seq, cfg) / best - 1.0)
     assert max(gaps) < 0.02
     assert max(greedy_gaps) > 0.05  # the instances are ones where the greedy order alone is poor
+
+
+def test_a_ring_cut_once_gives_shapelys_substrings_bit_for_bit():
+    import shapely.ops
+
+    ring = free_space(random_world(1300, size=(2.0, 2.0), clutter=0.1), BODY_RADIUS + 0.01).exterior
+    cut = bcd.RingLine(ring)
+    rng = np.random.default_rng(0)
+    vertex_at = shapely.line_locate_point(cut.line, shapely.points(cut.vertices[::7]))
+    ends = np.r_[0.0, cut.length, vertex_at, rng.uniform(0.0, cut.length, 40)]
+    for start, end in itertools.product(ends[::3], ends[1::3]):
+        twin = shapely.get_coordinates(shapely.ops.substring(cut.line, start, end))
+        assert np.array_equal(cut.substring(start, end), twin), (start, end)
