@@ -153,3 +153,39 @@ def test_fixed_layout_keeps_every_title_in_the_figure_and_clear_of_the_others(ro
         assert not boxes[0].overlaps(a)  # the figure's title is above every panel
         for b in panels[i + 1:]:
             assert not a.overlaps(b)
+
+
+def _rows_of(traj, run_ids):
+    return traj[traj["run_id"].isin(run_ids)]
+
+
+class _ShuffledPool:
+    """A pool's contract in this process: each task pickled there and back, answers in reverse order."""
+
+    workers = 2
+    tasks = 0
+
+    def map(self, fn, jobs):
+        import pickle
+
+        self.tasks += len(jobs)
+        for job in reversed(pickle.loads(pickle.dumps(jobs))):
+            yield pickle.loads(pickle.dumps(pickle.loads(pickle.dumps(fn))(job)))
+
+
+def test_plots_drawn_by_a_pool_are_the_same_files_in_the_same_order(condition, tmp_path_factory):
+    import functools
+    import shutil
+
+    out, runs, coverage, traj = condition
+    runs = runs.assign(condition=np.where(runs["algorithm"] == "bug2", "rooms", "more rooms"))
+    reader = functools.partial(_rows_of, traj)
+    here = plots.write_plots(out, runs, coverage, reader)
+    copies = tmp_path_factory.mktemp("here")
+    for path in here:
+        shutil.copy(path, copies / path.name)
+    pool = _ShuffledPool()
+    pooled = plots.write_plots(out, runs, coverage, reader, pool=pool)
+    assert pool.tasks == 2 and pooled == here and len(here) == 8
+    for path in pooled:
+        assert path.read_bytes() == (copies / path.name).read_bytes(), path.name

@@ -485,7 +485,7 @@ def _run_locked(config, runs, worlds, out, pool, quick, progress, log, started):
             bar.close()
             rows = write_tables(out, store, [r.run_id for r in runs])
             counts["failed"] = sum(row["status"] != "ok" for row in rows)
-            report(out, log=log)
+            report(out, log=log, pool=pool if pool.name == "local" else None)  # workers that share our disk
             manifest.write("complete")
     except BaseException as exc:
         with _signals(signal.SIG_IGN, (signal.SIGINT,) + STOP_SIGNALS):  # the user asked to stop: record it
@@ -498,6 +498,16 @@ def _run_locked(config, runs, worlds, out, pool, quick, progress, log, started):
     return counts
 
 
+def _read_trajectories(path, run_ids):
+    """The rows of the trajectories table at ``path`` of ``run_ids``, read in batches (one condition's
+    at a time: the whole table can be large); a SweepError naming the file if it cannot be read."""
+    try:
+        return read_series(path, run_ids)
+    except (OSError, ValueError) as exc:
+        reason = (str(exc).splitlines() or [""])[0]
+        raise SweepError(f"{path}: unreadable or corrupt table ({reason})") from None
+
+
 def _progress(total, initial, enabled):
     from tqdm import tqdm
 
@@ -505,8 +515,10 @@ def _progress(total, initial, enabled):
                 dynamic_ncols=True, smoothing=0.1)
 
 
-def report(out, log=print):
-    """Rebuild summary.csv, paired.csv and the plots from the stored tables, and print the study's tables."""
+def report(out, log=print, pool=None):
+    """Rebuild summary.csv, paired.csv and the plots from the stored tables, and print the study's tables.
+    ``pool``: an executor whose workers draw the plots, a condition each (the same files whatever their
+    number; :func:`navbench.sweep.plots.write_plots`); else they are drawn in this process."""
     import io
 
     from navbench.sweep.summary import paired_table, print_study_tables, summary_table
@@ -536,14 +548,7 @@ def report(out, log=print):
     atomic_write(out / "paired.csv", lambda tmp: paired.to_csv(tmp, index=False))
     from navbench.sweep.plots import write_plots
 
-    def trajectories(run_ids):  # one condition's at a time, read in batches: the whole table can be large
-        try:
-            return read_series(out / "trajectories.parquet", run_ids)
-        except (OSError, ValueError) as exc:
-            reason = (str(exc).splitlines() or [""])[0]
-            raise SweepError(f"{out / 'trajectories.parquet'}: unreadable or corrupt table ({reason})") from None
-
-    write_plots(out, runs, coverage, trajectories)
+    write_plots(out, runs, coverage, functools.partial(_read_trajectories, out / "trajectories.parquet"), pool)
     buf = io.StringIO()
     tasks = runs[runs["status"] == "ok"].groupby("condition")["task"].agg(lambda t: set(t.dropna())).to_dict()
     print_study_tables(summary, file=buf, tasks=tasks)

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -31,32 +32,49 @@ def _worlds(out):
     return worlds
 
 
-def write_plots(out, runs, coverage, trajectories):
+def write_plots(out, runs, coverage, trajectories, pool=None):
     """Write every plot for the runs that succeeded; returns the list of files written.
 
-    ``trajectories``: a function of a set of run ids returning their rows of the trajectories table.
+    ``trajectories``: a function of a set of run ids returning their rows of the trajectories table
+    (picklable where ``pool`` is given). ``pool``: an executor (:mod:`navbench.sweep.executors`) that
+    draws the conditions in its workers, one condition a task (each figure is drawn from the same
+    rows by the same code whatever the worker count: the same files); else they are drawn here.
     """
     folder = Path(out) / "plots"
     folder.mkdir(exist_ok=True)
-    plt = _pyplot()
     ok = runs[runs["status"] == "ok"]
     worlds = _worlds(out)
-    written = []
+    jobs = []
     for condition, group in ok.groupby("condition", sort=True):
-        slug = label_slug(condition)  # the names the config checked to be distinct
-        ids = set(group["run_id"])
-        cov = coverage[coverage["run_id"].isin(ids)].merge(group[["run_id", "algorithm"]], on="run_id")
-        written.append(_coverage_plot(plt, cov, condition, folder / f"coverage_{slug}.png"))
-        traj = trajectories(_plotted_runs(group, worlds))  # only what is drawn: the table can be large
-        algorithm_of = dict(zip(group["run_id"], group["algorithm"]))
-        traj = traj.assign(algorithm=traj["run_id"].map(algorithm_of))  # a categorical run_id maps per category
-        if worlds:
-            written.append(_trajectory_plot(plt, group, traj, worlds, condition,
-                                            folder / f"trajectories_{slug}.png"))
-            written.append(_heatmap(plt, group, traj, worlds, condition, folder / f"heatmap_{slug}.png"))
-        if group["success"].notna().any():
-            written.append(_goal_plot(plt, group, condition, folder / f"goal_{slug}.png"))
-    return [w for w in written if w]
+        cov = coverage[coverage["run_id"].isin(set(group["run_id"]))].merge(group[["run_id", "algorithm"]],
+                                                                            on="run_id")
+        used = {h: worlds[h] for h in group["world_hash"].astype(str).unique() if h in worlds}
+        jobs.append((folder, condition, group, cov, used, trajectories))
+    if pool is None or pool.workers == 1 or len(jobs) <= 1:
+        by_condition = dict(_condition_plots(job) for job in jobs)
+    else:
+        with contextlib.closing(pool.map(_condition_plots, jobs)) as results:
+            by_condition = dict(results)  # the workers' answers come as they finish
+    return [path for job in jobs for path in by_condition[job[1]] if path]
+
+
+def _condition_plots(job):
+    """Draw one condition's figures; (condition, the files written, None where a figure had nothing
+    to draw). ``job``: (folder, condition, its runs, its coverage rows with their algorithm, the
+    worlds by hash, the trajectories reader)."""
+    folder, condition, group, cov, worlds, trajectories = job
+    plt = _pyplot()
+    slug = label_slug(condition)  # the names the config checked to be distinct
+    written = [_coverage_plot(plt, cov, condition, folder / f"coverage_{slug}.png")]
+    traj = trajectories(_plotted_runs(group, worlds))  # only what is drawn: the table can be large
+    algorithm_of = dict(zip(group["run_id"], group["algorithm"]))
+    traj = traj.assign(algorithm=traj["run_id"].map(algorithm_of))  # a categorical run_id maps per category
+    if worlds:
+        written.append(_trajectory_plot(plt, group, traj, worlds, condition, folder / f"trajectories_{slug}.png"))
+        written.append(_heatmap(plt, group, traj, worlds, condition, folder / f"heatmap_{slug}.png"))
+    if group["success"].notna().any():
+        written.append(_goal_plot(plt, group, condition, folder / f"goal_{slug}.png"))
+    return condition, written
 
 
 def _panels(plt, n, width, height):
