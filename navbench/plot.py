@@ -29,8 +29,7 @@ def draw_world(world, ax, pose=None, robot=True):
         _draw_polygons(ax, marks, grey, zorder=1)
     _draw_polygons(ax, world.walls, "0.35")
     _draw_polygons(ax, world.obstacles, "tab:brown")
-    for x, y, r in world.circles:
-        ax.add_patch(Circle((x, y), r, color="tab:brown", zorder=2))
+    _draw_circles(ax, world.circles, "tab:brown")
     if robot:
         x, y, theta = world.start if pose is None else pose
         ax.add_patch(Circle((x, y), BODY_RADIUS, fc="tab:blue", ec="navy", alpha=0.8, zorder=3))
@@ -60,7 +59,23 @@ def _draw_polygons(ax, geoms, colour, zorder=2):
     if not rings:
         return
     codes = np.concatenate([[Path.MOVETO] + [Path.LINETO] * (len(r) - 2) + [Path.CLOSEPOLY] for r in rings])
-    ax.add_patch(PathPatch(Path(np.concatenate(rings), codes), fc=colour, ec="none", zorder=zorder))
+    _add_fixed(ax, PathPatch(Path(np.concatenate(rings), codes), fc=colour, ec="none", zorder=zorder))
+
+
+def _draw_circles(ax, circles, colour, zorder=2):
+    """Fill and outline discs (x, y, r) m in one colour as one patch, as a patch each did."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path
+
+    if len(circles):
+        discs = Path.make_compound_path(*(Path.circle((x, y), r) for x, y, r in circles))
+        _add_fixed(ax, PathPatch(discs, color=colour, zorder=zorder))
+
+
+def _add_fixed(ax, patch):
+    """``ax.add_patch`` without widening the data limits (:func:`draw_world` sets them to the world's
+    bounds: measuring every patch's curves for limits cost a 20-panel figure 1.4 s)."""
+    ax.add_artist(patch)
 
 
 def save_world(world, path, title=None):
