@@ -159,3 +159,66 @@ def test_snake_lanes_lost_follow_never_sets_the_sweep_back():
         controller.act(obs)
     assert controller.lane_v[0] == pytest.approx(0.3 + width)
     assert controller.d[0] == -1.0  # the next lane runs back
+
+
+def _sweep_start_after_a_short_sweep(short_run):
+    """m from where a short sweep (one lane, its shift gaining no ground) ends to where the next sweep starts,
+    after ``short_run`` short sweeps in a row before it; the robot is in the open (3 m room), the sweep's
+    boundary on its right."""
+    world = World(walls=[arena_walls(3.0, 3.0)], start=(1.5, 0.3, 0.0), name="open")
+    controller = registry.get("snake_lanes")({})
+    with Simulation([world], seeds=[0], sensors=_sensor_config(controller, True), physics="hybrid") as sim:
+        obs = observation(sim.observe(), sim, False)
+        controller.reset(obs, Streams([(world.hash, None, 0)]))
+        controller.state[:] = SHIFT
+        controller.h0[:] = obs["odometry"][:, 2]
+        controller.origin[:] = obs["odometry"][:, :2] - [1.0, 0.0]  # the lane began 1 m back
+        controller.followed[:] = 5 * controller.params.lane_width  # the shift gave up: the sweep ends
+        controller.short_run[:] = short_run
+        start = obs["odometry"][0, :2].copy()
+        for _ in range(1000):  # 32 s
+            origin = controller.origin[0].copy()
+            wheels, _ = controller.act(obs)
+            if np.any(controller.origin[0] != origin):  # a new sweep started
+                return float(np.hypot(*(controller.origin[0] - start)))
+            obs = observation(sim.step(wheels), sim, False)
+    raise AssertionError("no new sweep in 32 s")
+
+
+def test_snake_lanes_leaves_a_spot_of_short_sweeps():
+    """A sweep that ends after one lane starts the next sweep where it ends, but the second such sweep in a
+    row leaves the spot on a straight run of leave_distance first. Before, every sweep started where the last
+    short one ended: in a corner pocket, or beside an interior wall on the old lanes' axis, the same strip was
+    swept again and again (tuning room 308, furnished: flat at 0.16 from minute 13 to 26, 23 sweeps in 30
+    min; 0.208 at 30 min, 0.328 with the leave)."""
+    assert _sweep_start_after_a_short_sweep(0) == 0.0
+    leave = registry.get("snake_lanes").Params().leave_distance
+    assert _sweep_start_after_a_short_sweep(1) > 0.8 * leave
+
+
+def test_snake_lanes_leave_runs_blind_to_the_pose_and_to_its_batch_mates(monkeypatch):
+    """With every sweep short (short_sweep 1000) each sweep end is left on a random run: the runs steer on
+    odometry and IR only, and a run is the same alone and in a batch."""
+    cls = registry.get("snake_lanes")
+    leaves = []
+    sweep_end = cls._sweep_end
+
+    def counted(self, *args):
+        leave, new_sweep = sweep_end(self, *args)
+        leaves.append(int(leave.sum()))
+        return leave, new_sweep
+
+    monkeypatch.setattr(cls, "_sweep_end", counted)
+    world = World(walls=[arena_walls(0.4, 0.35)], start=(0.2, 0.17, 0.5), name="small")
+    eager = {"short_sweep": 1000, "short_sweeps": 1}
+    blind_twin("snake_lanes", world, steps=1200, params=eager)
+    assert sum(leaves) >= 2, sum(leaves)  # both twins left a sweep
+    leaves.clear()
+    mine = Episode("snake_lanes", world, params=eager, seed=0, duration=45.0, physics="hybrid")
+    mate = Episode("snake_lanes", random_world(1105, size=(2.0, 2.0), clutter=0.15), params=eager, seed=1,
+                   duration=25.0, physics="hybrid")
+    alone = run_episodes([mine])[0]
+    together = run_episodes([mate, mine])[1]
+    assert sum(leaves) >= 2, sum(leaves)  # the run left a sweep, alone and in the batch
+    np.testing.assert_array_equal(alone.trajectory, together.trajectory)
+    assert alone.metrics["coverage"] == together.metrics["coverage"]
