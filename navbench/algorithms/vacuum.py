@@ -69,17 +69,6 @@ tested); ``docs/algorithms.md`` has the measurements:
   during a boundary follow too. A follow that gives up (20 lane widths without
   getting back to the lane's line) starts the next lane where the robot is, but
   never behind the lane after the current one: the sweep never goes back.
-  Ours, against a restart loop: a sweep that ends after at most ``short_sweep``
-  lanes is short; after ``short_sweeps`` short sweeps in a row the spot is left
-  on spiral_rect's leave run (``leave_distance`` straight, heading 45-135
-  degrees away from the boundary at random, a random 90-270 degree turn at
-  obstacles) and the next sweep starts where the run ends. Without it every
-  sweep started where the last short one ended: in a corner pocket each shift
-  failed and sweeps of one or two lanes restarted in the same corner, and beside
-  an interior wall a sweep on the old lanes' axis swept one strip lengthwise
-  again and again (furnished tuning room 308: 23 sweeps in 30 min, flat at 0.16
-  for 14 min). The run is random: a deterministic leave (following the
-  boundary) took room 308 from the strip to the same spot twice, and back.
 """
 
 from __future__ import annotations
@@ -92,7 +81,6 @@ from navbench.algorithms.base import Controller, Params, no_failure, param
 from navbench.algorithms.common import PS_FRONT_WIDE, both, first_of, hold_heading, rotate_towards, spin
 from navbench.algorithms.registry import register
 from navbench.world.epuck import AXLE_LENGTH, BODY_RADIUS, WHEEL_RADIUS
-from navbench.world.raycast import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -399,8 +387,7 @@ class SpiralRect(_Vacuum):
         return wheels, no_failure(obs)
 
 
-SEEK, ALIGN, PIVOT, LANE, SHIFT, AROUND, LEAVE = 0, 1, 2, 3, 4, 5, 6
-LEAVE_TURNED = 0.3  # rad: a leave run turns in place until within this of its heading, then drives, steering
+SEEK, ALIGN, PIVOT, LANE, SHIFT, AROUND = 0, 1, 2, 3, 4, 5
 
 
 @dataclass(frozen=True)
@@ -410,13 +397,6 @@ class SnakeLanesParams(LaneParams):
                               low=0.0, high=60.0, low_open=True)
     escape_time: float = param(0.6, "s", "ours", "a bump's escape: reverse for half of it, then turn away from "
                                "the boundary side", low=0.0, high=10.0, low_open=True)
-    short_sweep: int = param(2, "lanes", "ours", "a sweep that ends (its shift gains no ground) after at most this "
-                             "many lanes is short", low=1, high=1000)
-    short_sweeps: int = param(2, "-", "ours", "after this many short sweeps in a row the spot is left by a straight "
-                              "run of leave_distance before the next sweep starts", low=1, high=1000)
-    leave_distance: float = param(20 * 2 * BODY_RADIUS, "m", "ours", "a spot of short sweeps is left by a straight "
-                                  "run of this length, random turns at obstacles (spiral_rect's leave run)",
-                                  low=0.0, high=100.0, low_open=True)
 
 
 def follow_boundary(ir, side, speed, front_threshold=120.0, side_threshold=100.0, arc_ratio=0.25):
@@ -460,7 +440,6 @@ class SnakeLanes(_Vacuum):
         self.forward = np.zeros(n)  # m/s: the forward speed the last wheel command asked for
         self.stalled = np.zeros(n)  # s spent driving forward without the odometry moving
         self.escape = np.zeros(n)  # s left of a bump's escape (reverse, then turn away)
-        self.short_run = np.zeros(n, dtype=np.int64)  # short sweeps in a row
 
     def _bump(self, moved, dt):
         """(B,) bool: a bump, the last ``stall_time`` s of forward wheel commands moved the odometry less
@@ -532,17 +511,14 @@ class SnakeLanes(_Vacuum):
         self.lane_v = np.where(lost, np.fmax(v, self.lane_v + p.lane_width), self.lane_v)
         turn_back = shifted | lost
         self.d = np.where(turn_back, -self.d, self.d)
-        # The far side reached: sweep again across the lanes, from this corner, away from the far wall; but
-        # after short_sweeps short sweeps in a row (a corner pocket, a strip beside a wall) leave the spot first.
-        leave, new_sweep = self._sweep_end(obs, st, far_side, blocked)
-        st = np.where(leave, LEAVE, st)
-        self.h0 = np.where(new_sweep, odo[:, 2], self.h0)
-        self.s = np.where(new_sweep, np.where(self._follow_side() > 0, 1.0, -1.0), self.s)
-        self.origin = np.where(new_sweep[:, None], odo[:, :2], self.origin)
-        self.d = np.where(new_sweep, 1.0, self.d)
-        self.lane_v = np.where(new_sweep, 0.0, self.lane_v)
-        self.extent = np.where(new_sweep[:, None], np.nan, self.extent)
-        relane = turn_back | back | new_sweep
+        # The far side reached: sweep again across the lanes, from this corner, away from the far wall.
+        self.h0 = np.where(far_side, odo[:, 2], self.h0)
+        self.s = np.where(far_side, np.where(self._follow_side() > 0, 1.0, -1.0), self.s)
+        self.origin = np.where(far_side[:, None], odo[:, :2], self.origin)
+        self.d = np.where(far_side, 1.0, self.d)
+        self.lane_v = np.where(far_side, 0.0, self.lane_v)
+        self.extent = np.where(far_side[:, None], np.nan, self.extent)
+        relane = turn_back | back | far_side
         self.target = np.where(relane, self.h0 + np.where(self.d > 0, 0.0, np.pi), self.target)
         st = np.where(relane, PIVOT, st)
         turning, error = rotate_towards(odo[:, 2], self.target, p.turn_speed)
@@ -556,35 +532,13 @@ class SnakeLanes(_Vacuum):
         reverse, turn_away = self.escape > 0.5 * p.escape_time, self.escape > 0.0
         wheels = first_of(
             [reverse[:, None], turn_away[:, None], (st == SEEK)[:, None], (st == ALIGN)[:, None],
-             ((st == PIVOT) | ((st == LEAVE) & (error >= LEAVE_TURNED)))[:, None], (st == LANE)[:, None],
-             (st == LEAVE)[:, None]],
+             (st == PIVOT)[:, None], (st == LANE)[:, None]],
             [both(-p.speed, -p.speed, n), spin(side, p.turn_speed), both(p.speed, p.speed, n),
-             spin(np.sign(balance), 0.5 * p.turn_speed), turning, hold_heading(odo[:, 2], lane_heading + steer, p.speed),
-             hold_heading(odo[:, 2], self.target, p.speed)],
+             spin(np.sign(balance), 0.5 * p.turn_speed), turning, hold_heading(odo[:, 2], lane_heading + steer, p.speed)],
             default=follow_boundary(ir, side, 0.6 * p.speed),
         )
         self.forward = 0.5 * WHEEL_RADIUS * (wheels[:, 0] + wheels[:, 1])
         return wheels, no_failure(obs)
-
-    def _sweep_end(self, obs, st, far_side, blocked):
-        """(leave (B,), new sweep (B,)) bool: where a sweep that ``far_side`` (B,) ends is left on a straight
-        run (the short_sweeps-th short sweep in a row), and where a new sweep starts: the other ends, and runs
-        that have gone leave_distance. The run heads 45-135 degrees away from the boundary, at random, and
-        turns a random 90-270 degrees at obstacles (spiral_rect's leave run); ``blocked`` (B,): the front."""
-        p = self.params
-        short = far_side & (self.lane_v < (p.short_sweep - 0.5) * p.lane_width)  # at most short_sweep lanes
-        self.short_run = np.where(far_side, np.where(short, self.short_run + 1, 0), self.short_run)
-        leave = short & (self.short_run >= p.short_sweeps)
-        self.short_run = np.where(leave, 0, self.short_run)
-        self.followed = np.where(leave, 0.0, self.followed)
-        heading = obs["odometry"][:, 2]
-        bounce = (st == LEAVE) & blocked & (np.abs(wrap_angle(self.target - heading)) < LEAVE_TURNED)  # driving
-        if np.any(leave | bounce):
-            u = self.rng.uniform("snake_lanes_leave", obs["step"], 1)[:, 0]
-            self.target = np.where(leave, heading + self._follow_side() * np.pi * (0.25 + 0.5 * u), self.target)
-            self.target = np.where(bounce, heading + np.pi * (0.5 + u), self.target)
-        left = (st == LEAVE) & ~blocked & (self.followed >= p.leave_distance)
-        return leave, (far_side & ~leave) | left
 
     def _follow_side(self):
         """(B,) +1: a boundary is followed on the right (turning towards the shift side from a lane
