@@ -636,7 +636,7 @@ def test_goal_runs_stored_with_coverage_numbers_give_the_tables_of_runs_computed
     from navbench.sweep.storage import RunStore, write_tables
 
     plotted = []  # the coverage series each report plots (the plots themselves cost seconds)
-    monkeypatch.setattr(plots, "write_plots", lambda out, runs, coverage, traj: plotted.append(coverage) or [])
+    monkeypatch.setattr(plots, "write_plots", lambda out, runs, coverage, traj, pool=None: plotted.append(coverage) or [])
 
     path = write(tmp_path, "name: mixed\nalgorithms: [bug0, random]\nworlds: [{random: {size: [1.5, 1.5]}, world_seeds: [1000]}]\n"
                            "duration: 2\noutputs: {coverage_every: 1, trajectory_hz: 2}\n",
