@@ -309,10 +309,9 @@ def _slice_spans(ring, xs):
     return lo, hi
 
 
-def along_ring(ring, a, b):
-    """Points (K, 2) from ``a`` to ``b`` (on or near the ring) along the shorter way round ``ring``
-    (a :class:`RingLine`, or a LinearRing)."""
-    line = ring if isinstance(ring, RingLine) else RingLine(ring)
+def along_ring(line, a, b):
+    """Points (K, 2) from ``a`` to ``b`` (on or near the ring) along the shorter way round the ring
+    ``line`` (a :class:`RingLine`)."""
     total = line.length
     sa, sb = line.project(a, b)
     forward = (sb - sa) % total
@@ -349,8 +348,6 @@ class RingLine:
             return shapely.get_coordinates(self.line.interpolate(start))
         if start >= self.length and end >= self.length:
             return shapely.get_coordinates(self.line.interpolate(self.length))
-        if start < 0 or end < 0:
-            return shapely.get_coordinates(shapely.ops.substring(self.line, start, end))
         ends = shapely.get_coordinates(shapely.line_interpolate_point(self.line, [start, end]))
         lo, hi = min(start, end), max(start, end)
         inside = self.vertices[(lo < self.along) & (self.along < hi)]

@@ -47,7 +47,7 @@ TILE_WORDS = 4  #: 64-bit words per tile row (256 samples)
 #: pass (cheaper than filling them a few at a time as the robot reaches them); larger worlds fill lazily
 PREFILL_TILES = 256
 #: s of simulated time from which filling at set-up pays: it costs about 10 ms a 5 m room and saves about
-#: 2.3 us a robot-step at 64 worlds (docs/speed.md, 2026-12-18), even after about 4,300 steps (138 s)
+#: 2.3 us a robot-step at 64 worlds (docs/speed.md, 2026-12-18), so it is repaid after about 4,300 steps (138 s)
 PREFILL_AFTER_S = 150.0
 THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 #: the tasks whose runs measure coverage: only their worlds get a coverage grid (episode loop, gym);
