@@ -11,10 +11,13 @@ it. Reports us per step and new / old, and each kernel's set-up (building the gr
 revision instead, at 64 worlds, in lockstep: both grids advance over the same steps, each running
 ``--turn`` steps alone per turn (process time), the turns alternating, so a shared machine's load
 falls on both alike (whole separate replays, as above, swing by 20 % under load); every block's
-per-move counts and the final counts and swept counts must be identical.
+per-move counts and the final counts and swept counts must be identical. A revision whose kernel steps
+one move at a time (``--against c46f3fa``, the old kernel) is stepped so, as its loop ran it, in the same
+turns; its counts are of another metric (1 cm cells), so only the timing is compared.
 
     python benchmarks/coverage_kernel.py [--steps 3000] [--window 300] [--repeats 5] [--json]
     python benchmarks/coverage_kernel.py --against main [--steps 3000] [--window 300] [--repeats 2] [--turn 60]
+    python benchmarks/coverage_kernel.py --against c46f3fa [--steps 3000] [--window 300] [--repeats 2] [--turn 60]
 """
 
 from __future__ import annotations
@@ -115,44 +118,56 @@ def compare(worlds, standoffs, poses, window, repeats, log=print):
     return cases
 
 
+def _advance(grid, poses, first, last, block):
+    """Step ``grid`` over the moves poses[first:last + 1]: ``block`` moves a call (``update_steps``), or,
+    for a kernel without it (the old one), move by move; returns the calls' per-move counts (None there)."""
+    if not hasattr(grid, "update_steps"):
+        for k in range(first, last):
+            grid.update(poses[k], poses[k + 1])
+        return None
+    return [grid.update_steps(poses[k:min(k + block, last) + 1]) for k in range(first, last, block)]
+
+
 def lockstep(worlds, standoffs, poses, window, repeats, revision, turn, log=print):
     """{case: {"new_us", "rev_us", "new_over_rev", "median_turn"}} for 64 worlds fresh and late: the working
-    tree's kernel against ``revision``'s, in the loop's blocks, ``turn`` steps a turn, alternating."""
+    tree's kernel against ``revision``'s, in the loop's blocks (a kernel without blocks move by move),
+    ``turn`` steps a turn, alternating. Two block kernels' counts are checked identical."""
     from navbench.episode import coverage_block
     from navbench.metrics.coverage import CoverageGrid
 
-    kernels = {"new": CoverageGrid, "rev": old_kernel_module(revision).CoverageGrid}
-    if not hasattr(kernels["rev"], "update_steps"):
-        raise SystemExit(f"coverage_kernel: {revision}'s kernel does not step in blocks (compare it without --against)")
+    rev_grid = old_kernel_module(revision).CoverageGrid
+    same_metric = hasattr(rev_grid, "update_steps")  # a block kernel: the same samples, so identical counts
+    kernels = {"new": lambda: CoverageGrid(worlds, standoffs, duration=3600.0),
+               "rev": (lambda: rev_grid(worlds, standoffs, duration=3600.0)) if same_metric else
+               (lambda: rev_grid(worlds, standoffs))}
     block, steps = coverage_block(len(worlds)), len(poses) - 1
     cases = {}
     for label, (first, last) in (("fresh", (0, window)), ("late", (steps - window, steps))):
         total, ratios = dict.fromkeys(kernels, 0.0), []
         for round_ in range(repeats):
-            grids = {name: make(worlds, standoffs, duration=3600.0) for name, make in kernels.items()}
+            grids = {name: make() for name, make in kernels.items()}
             for grid in grids.values():
                 grid.update(poses[0], poses[0])
-                for k in range(0, first, block):
-                    grid.update_steps(poses[k:min(k + block, first) + 1])
+                _advance(grid, poses, 0, first, block)
             for i, at in enumerate(range(first, last, turn)):
                 times, counts = {}, {}
                 for name in (list(kernels) if (i + round_) % 2 == 0 else list(kernels)[::-1]):
                     t0 = time.process_time()
-                    counts[name] = [grids[name].update_steps(poses[k:min(k + block, at + turn, last) + 1])
-                                    for k in range(at, min(at + turn, last), block)]
+                    counts[name] = _advance(grids[name], poses, at, min(at + turn, last), block)
                     times[name] = time.process_time() - t0
                     total[name] += times[name]
                 ratios.append(times["new"] / times["rev"])
-                if not all(np.array_equal(a, b) for a, b in zip(counts["new"], counts["rev"])):
+                if same_metric and not all(np.array_equal(a, b) for a, b in zip(counts["new"], counts["rev"])):
                     raise SystemExit(f"coverage_kernel: per-move counts differ from {revision}'s at steps {at}-{at + turn}")
-            if not all(np.array_equal(getattr(grids["new"], f), getattr(grids["rev"], f)) for f in ("count", "swept")):
+            if same_metric and not all(np.array_equal(getattr(grids["new"], f), getattr(grids["rev"], f))
+                                       for f in ("count", "swept")):
                 raise SystemExit(f"coverage_kernel: counts or swept counts differ from {revision}'s")
         new, rev = (total[name] / (repeats * (last - first)) for name in kernels)
         cases[f"{len(worlds)}_{label}"] = res = {"new_us": new * 1e6, "rev_us": rev * 1e6, "new_over_rev": new / rev,
                                                  "median_turn": statistics.median(ratios)}
         log(f"{len(worlds):2d} worlds, {label:5s} (steps {first}-{last}): new {res['new_us']:7.1f} us, {revision} "
             f"{res['rev_us']:7.1f} us, new/{revision} {res['new_over_rev']:.3f} (median turn {res['median_turn']:.3f}), "
-            "counts identical")
+            + ("counts identical" if same_metric else "step by step (another metric: counts not compared)"))
     return cases
 
 
