@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
 from navbench import World
-from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region, _off_rows
+from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region, _off_rows, _robot_sums
 from navbench.world.epuck import BODY_RADIUS
 from navbench.world.geometry import arena_walls
 from navbench.world.raycast import point_segment_distance
@@ -446,3 +446,15 @@ def test_the_kernels_off_capsule_rows_are_the_comparison_they_replace():
         j1 = j0 + np.floor(rng.random((3, 5, 1)) * 80) - 10
         rows = first_row + np.arange(w)
         assert np.array_equal(_off_rows(j0 - first_row, j1 - first_row, w), (rows < j0) | (rows > j1))
+
+
+def test_the_kernels_per_robot_counts_are_each_robots_bits_robots_without_words_included():
+    rng = np.random.default_rng(1001)
+    for _ in range(100):
+        n, k = int(rng.integers(1, 6)), int(rng.integers(1, 9))
+        words = rng.integers(0, 4, k) * rng.choice([0, 1], k)  # some robots without words, first and last too
+        bounds = np.concatenate([[0], np.cumsum(words)])
+        masks = rng.integers(0, 2**63, (n, int(bounds[-1])), dtype=np.uint64) * rng.choice([0, 1], (n, 1)).astype(np.uint64)
+        bits = np.array([[sum(bin(int(v)).count("1") for v in masks[s, bounds[i]:bounds[i + 1]]) for i in range(k)]
+                         for s in range(n)]).reshape(n, k)
+        assert np.array_equal(_robot_sums(masks, bounds), bits)

@@ -313,8 +313,9 @@ class CoverageGrid:
     def _clear(self, rows, runs, window, per):
         """Clear the bits of the N moves' ``runs`` ((4, N, K W) int64 plus ``_BIAS``, :func:`_crescents`) from the
         words ``window`` (first, last) (K W,) of rows ``rows`` (K, W) of each robot's grid, allocating
-        the tiles first reached; returns (N, K) int64 the bits each move cleared first. Words that
-        hold no uncovered coverable sample any more (late in a run, most) get no masks."""
+        the tiles first reached; returns (N, K) int64 the bits each move cleared first. When more than
+        an eighth of the words hold no uncovered coverable sample any more (late in a run), those get no
+        masks (dropping them costs about what masking an eighth more words does)."""
         n, (k, w) = len(runs[0]), rows.shape
         first, last = window
         words_per_cell = np.maximum(last - first + 1, 0)
@@ -333,8 +334,8 @@ class CoverageGrid:
         pos = where * _TILE + row_word.take(cell, mode="clip") + (word & (TILE_WORDS - 1))
         flat = self.pool.reshape(-1)
         old = flat.take(pos, mode="clip")
-        live = np.flatnonzero(old)  # words with uncovered coverable samples left
-        if len(live) < m:
+        if 8 * np.count_nonzero(old) < 7 * m:  # many words without uncovered samples (late in a run): dropped
+            live = np.flatnonzero(old)
             cell, word, pos, old = cell[live], word[live], pos[live], old[live]
         base = (word << 6) + _BIAS
         ends = np.subtract(runs.take(cell, axis=2, mode="clip"), base)  # (4, N, M), from each word's bit 0
@@ -346,10 +347,7 @@ class CoverageGrid:
             seen |= masks[s]
         flat[pos] = old & ~seen
         masks &= old
-        total = np.zeros((n, len(cell) + 1), dtype=np.int64)  # running count of each move's bits, word by word
-        np.cumsum(np.bitwise_count(masks), axis=1, dtype=np.int64, out=total[:, 1:])
-        bounds = np.searchsorted(cell, np.arange(k + 1) * w)  # each robot's words are contiguous
-        return total[:, bounds[1:]] - total[:, bounds[:-1]]
+        return _robot_sums(masks, np.searchsorted(cell, np.arange(k + 1) * w))  # each robot's words are contiguous
 
     def _allocate(self, tiles):
         """Give the flat tile indices ``tiles`` (n,) pool tiles holding their coverable samples."""
@@ -555,7 +553,7 @@ def _crescents(a, b, shape, r, fresh):
     inv = 1.0 / np.where(dy == 0.0, 1e-300, dy)  # as capsule_rows
     reach = np.abs(inv) * (r * dx / np.where(length == 0.0, 1.0, length))
     full = (n, k, w)  # the terms used more than once, as whole arrays; the others broadcast
-    scratch = _scratch(full, 11)  # t, t_hi, reach_, ei end as the four runs, in this order
+    block, scratch = _scratch(full, 11)  # t, t_hi, reach_, ei end as the four runs, in this order
     ax_, dx_, dy_, half_t, e, root, t, t_hi, reach_, ei, lengths = scratch
     for out, term in ((ax_, ax), (dx_, dx), (dy_, dy), (reach_, reach), (half_t, np.abs(r * inv))):
         np.copyto(out, term)
@@ -576,14 +574,16 @@ def _crescents(a, b, shape, r, fresh):
     np.maximum(np.minimum(c_end, shape[:, 1:2], out=c_end), zero, out=c_end)  # last sample + 1 (off it, hi
     q = np.subtract(r * r, np.multiply(e, e, out=e), out=e)  # may be -1e300)
     half = np.sqrt(np.maximum(q, zero, out=reach), out=reach)
-    gone = np.maximum(np.multiply(np.minimum(q, zero, out=q), 1e30, out=q), off, out=q)  # 0 on the disc's rows,
-    d_first = np.ceil(np.subtract(ax, half, out=t_hi), out=t_hi)  # -2^40 off them (|q| >= 1e-13 there): an
-    d_first += gone  # empty run left of every grid
-    d_end = np.floor(np.add(ax, half, out=half), out=half)
-    d_end += gone
-    d_end += 1.0
+    # gone: 0 on the disc's rows, -2^40 off them (|q| >= 1e-13 there) and at a fresh robot's first move. The
+    # disc's centre ax + gone is ax itself where gone is 0 (x + 0 is x), so the disc's runs are the same floats;
+    # elsewhere it is about 2^40 left of every grid, and so is its run (half is 0 there): nothing is cut out
+    gone = np.maximum(np.multiply(np.minimum(q, zero, out=q), 1e30, out=q), off, out=q)
     if fresh is not None:
-        d_first[0, fresh] = d_end[0, fresh] = -_EMPTY
+        gone[0, fresh] = -_EMPTY
+    centre = np.add(ax, gone, out=ax)
+    d_first = np.ceil(np.subtract(centre, half, out=t_hi), out=t_hi)
+    d_end = np.floor(np.add(centre, half, out=half), out=half)
+    d_end += 1.0
     left_end, right_first = np.minimum(c_end, d_first, out=d_first), np.maximum(c_first, d_end, out=d_end)
     n_left = np.maximum(np.subtract(left_end, c_first, out=gone), zero, out=gone)
     n_right = np.maximum(np.subtract(c_end, right_first, out=dy), zero, out=dy)
@@ -597,12 +597,12 @@ def _crescents(a, b, shape, r, fresh):
     span_end += left_end
     span_end -= none
     window = np.empty((2, k, w))
-    np.min(span_first, axis=0, out=window[0])
-    np.max(span_end, axis=0, out=window[1])
+    np.minimum.reduce(span_first, axis=0, out=window[0])
+    np.maximum.reduce(span_end, axis=0, out=window[1])
     window[1] -= 1.0
     window *= 1.0 / 64.0
     window = _to_int(np.floor(window, out=window)).reshape(2, -1)  # (first, last) word of each row's runs
-    runs = scratch[6:10]  # c_first, left_end, right_first, c_end: integers as floats, to int64 in one pass
+    runs = block[6:10]  # c_first, left_end, right_first, c_end: integers as floats, to int64 in one pass
     runs += _MAGIC
     return rows.astype(np.int64), runs.view(np.int64).reshape(4, n, k * w), lengths, window
 
@@ -625,9 +625,9 @@ def _off_rows(lo, hi, w):
             _OFF.pop(next(iter(_OFF)))
         ends, offsets = np.arange(w + 1), np.arange(w)
         table = _OFF[w] = ((offsets < ends[:, None, None]) | (offsets >= ends[None, :, None])).reshape(-1, w)
-    lo = np.clip(lo, 0, w).astype(np.intp)
-    above = np.clip(hi + 1.0, 0, w).astype(np.intp)  # w > hi: w >= hi + 1
-    return table.take((lo * (w + 1) + above).reshape(-1), axis=0).reshape(hi.shape[:2] + (w,))
+    at = np.multiply(np.minimum(np.maximum(lo, 0.0), w), w + 1)  # the table row (integers as floats: exact)
+    at += np.minimum(np.maximum(hi + 1.0, 0.0), w)  # w > hi: w >= hi + 1
+    return table.take(at.astype(np.intp).reshape(-1), axis=0).reshape(hi.shape[:2] + (w,))
 
 
 def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
@@ -646,19 +646,26 @@ _SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (11 of them: 5.8 MB a
 
 
 def _scratch(shape, count):
-    """(count, *shape) float64 scratch: a view of one kept buffer of this thread (reused, so no fresh
-    pages a call), valid until its next call; a fresh array past :data:`_SCRATCH_MAX` elements a shape."""
+    """(block (count, *shape) float64, its ``count`` arrays as a tuple): scratch in one kept buffer of this
+    thread (reused, so no fresh pages a call), valid until its next call; fresh past :data:`_SCRATCH_MAX`
+    elements an array."""
     size = math.prod(shape)
     if size > _SCRATCH_MAX:  # a long jump's rows: not kept
-        return np.empty((count,) + tuple(shape))
+        block = np.empty((count,) + tuple(shape))
+        return block, tuple(block)
+    key = (tuple(shape), count)
+    if getattr(_SCRATCH, "key", None) == key:  # the last call's (a batch's blocks repeat their shapes)
+        return _SCRATCH.views
     buffer = getattr(_SCRATCH, "buffer", None)
     if buffer is None or buffer.size < size * count:
         kept = 0 if buffer is None else buffer.size // count
         buffer = _SCRATCH.buffer = np.empty(min(max(size, 2 * kept), _SCRATCH_MAX) * count)
-    return buffer[:size * count].reshape((count,) + tuple(shape))
+    block = buffer[:size * count].reshape((count,) + tuple(shape))
+    _SCRATCH.key, _SCRATCH.views = key, (block, tuple(block))
+    return _SCRATCH.views
 
 
-_CONSTANTS = [np.zeros((3, 0))]
+_CONSTANTS = [np.zeros((3, 0)), None, None]  # the values (3, kept), the last shape asked, its views
 _CONSTANTS_MAX = 1 << 18  #: elements kept (6 MB): 64 robots' blocks of 4 moves need about 18,000
 
 
@@ -668,12 +675,16 @@ def _constants(shape):
     size = math.prod(shape)
     if size > _CONSTANTS_MAX:  # a long jump's rows: not kept
         return tuple(np.full(shape, v) for v in (0.0, 1.0, -_EMPTY))
+    shape = tuple(shape)
+    if _CONSTANTS[1] == shape:  # the views of the last call
+        return _CONSTANTS[2]
     if _CONSTANTS[0].shape[1] < size:
         kept = min(max(size, 2 * _CONSTANTS[0].shape[1]), _CONSTANTS_MAX)
         values = np.repeat([[0.0], [1.0], [-_EMPTY]], kept, axis=1)
         values.flags.writeable = False
         _CONSTANTS[0] = values
-    return tuple(c[:size].reshape(shape) for c in _CONSTANTS[0])
+    _CONSTANTS[1:] = shape, tuple(c[:size].reshape(shape) for c in _CONSTANTS[0])
+    return _CONSTANTS[2]
 
 
 _MAGIC = 1.5 * 2.0**52  # v + _MAGIC holds an integer v (|v| < 2^51) in its low mantissa bits, exactly
@@ -685,6 +696,19 @@ def _to_int(v):
     ``v.astype(np.int64)`` (a float-to-int cast is several times slower than an add)."""
     v += _MAGIC
     return v.view(np.int64) - _BIAS
+
+
+def _robot_sums(masks, bounds):
+    """(N, K) int64: the bits of ``masks`` (N, M) uint64 in each robot's words ``bounds[i]:bounds[i + 1]``
+    ((K + 1,) ascending, from 0 to M)."""
+    n, m = masks.shape
+    counts = np.empty((n, m + 1), dtype=np.uint8)  # each word's bits, and a 0 past the last word
+    np.bitwise_count(masks, out=counts[:, :m])
+    counts[:, m] = 0
+    starts = bounds[:-1]
+    sums = np.add.reduceat(counts, starts, axis=1, dtype=np.int64)  # for an empty range reduceat gives the
+    sums *= starts < bounds[1:]  # word at its start (another robot's, or the 0 past the last): robots without words get 0
+    return sums
 
 
 def _run_bits(first, end):
