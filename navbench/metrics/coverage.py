@@ -338,7 +338,8 @@ class CoverageGrid:
             live = np.flatnonzero(old)
             cell, word, pos, old = cell[live], word[live], pos[live], old[live]
         base = (word << 6) + _BIAS
-        ends = np.subtract(runs.take(cell, axis=2, mode="clip"), base)  # (4, N, M), from each word's bit 0
+        ends = runs.take(cell, axis=2)  # (4, N, M)
+        ends -= base  # from each word's bit 0 (in place: no second array of 4 N M)
         masks = _run_bits(ends[0], ends[1])  # (N, M): left run | right run
         masks |= _run_bits(ends[2], ends[3])
         seen = masks[0].copy()
