@@ -666,7 +666,7 @@ def _scratch(shape, count):
     return _SCRATCH.views
 
 
-_CONSTANTS = [np.zeros((3, 0)), None, None]  # the values (3, kept), the last shape asked, its views
+_CONSTANTS = [np.zeros((3, 0)), None]  # the values (3, kept); the last shape asked and its views
 _CONSTANTS_MAX = 1 << 18  #: elements kept (6 MB): 64 robots' blocks of 4 moves need about 18,000
 
 
@@ -676,16 +676,18 @@ def _constants(shape):
     size = math.prod(shape)
     if size > _CONSTANTS_MAX:  # a long jump's rows: not kept
         return tuple(np.full(shape, v) for v in (0.0, 1.0, -_EMPTY))
-    shape = tuple(shape)
-    if _CONSTANTS[1] == shape:  # the views of the last call
-        return _CONSTANTS[2]
-    if _CONSTANTS[0].shape[1] < size:
-        kept = min(max(size, 2 * _CONSTANTS[0].shape[1]), _CONSTANTS_MAX)
+    shape, last = tuple(shape), _CONSTANTS[1]  # one read: another thread may replace it meanwhile
+    if last is not None and last[0] == shape:  # the views of the last call
+        return last[1]
+    values = _CONSTANTS[0]
+    if values.shape[1] < size:
+        kept = min(max(size, 2 * values.shape[1]), _CONSTANTS_MAX)
         values = np.repeat([[0.0], [1.0], [-_EMPTY]], kept, axis=1)
         values.flags.writeable = False
         _CONSTANTS[0] = values
-    _CONSTANTS[1:] = shape, tuple(c[:size].reshape(shape) for c in _CONSTANTS[0])
-    return _CONSTANTS[2]
+    views = tuple(c[:size].reshape(shape) for c in values)
+    _CONSTANTS[1] = (shape, views)
+    return views
 
 
 _MAGIC = 1.5 * 2.0**52  # v + _MAGIC holds an integer v (|v| < 2^51) in its low mantissa bits, exactly
