@@ -159,3 +159,100 @@ def test_snake_lanes_lost_follow_never_sets_the_sweep_back():
         controller.act(obs)
     assert controller.lane_v[0] == pytest.approx(0.3 + width)
     assert controller.d[0] == -1.0  # the next lane runs back
+
+
+def _driven_to_the_next_sweep(remembered):
+    """m driven (odometry) from where a sweep ends (its shift gaining no ground) to where the next sweep starts,
+    with an earlier sweep's origin remembered ``remembered`` m behind the robot; the robot is in the open
+    (3 m room), the sweep's boundary on its right."""
+    world = World(walls=[arena_walls(3.0, 3.0)], start=(1.5, 0.3, 0.0), name="open")
+    controller = registry.get("snake_lanes")({})
+    with Simulation([world], seeds=[0], sensors=_sensor_config(controller, True), physics="hybrid") as sim:
+        obs = observation(sim.observe(), sim, False)
+        controller.reset(obs, Streams([(world.hash, None, 0)]))
+        controller.state[:] = SHIFT
+        controller.h0[:] = obs["odometry"][:, 2]
+        controller.origin[:] = obs["odometry"][:, :2] - [1.0, 0.0]  # the lane began 1 m back
+        controller.origins[:, 0] = obs["odometry"][:, :2] - [remembered, 0.0]
+        controller.sweeps[:] = 1
+        controller.followed[:] = 5 * controller.params.lane_width  # the shift gave up: the sweep ends
+        driven, last = 0.0, obs["odometry"][0, :2].copy()
+        for _ in range(2000):  # 64 s
+            wheels, _ = controller.act(obs)
+            if controller.sweeps[0] > 1:  # a new sweep started
+                return driven
+            obs = observation(sim.step(wheels), sim, False)
+            driven += float(np.hypot(*(obs["odometry"][0, :2] - last)))
+            last = obs["odometry"][0, :2].copy()
+    raise AssertionError("no new sweep in 64 s")
+
+
+def test_snake_lanes_leaves_a_spot_where_a_sweep_started():
+    """A sweep that ends far from every remembered sweep origin starts the next sweep where it ends; one that
+    ends near one leaves the spot on a straight run of leave_distance, then drives on to the next boundary,
+    first. Before, the corner where a sweep ended decided the next sweep: in a corner pocket, or beside an
+    interior wall, sweeps repeated earlier ones again and again (tuning room 308, furnished: flat at 0.16
+    from minute 13 to 26, 23 sweeps in 30 min)."""
+    params = registry.get("snake_lanes").Params()
+    assert _driven_to_the_next_sweep(2 * params.revisit_radius) == 0.0
+    assert _driven_to_the_next_sweep(0.5 * params.revisit_radius) > params.leave_distance
+
+
+def test_snake_lanes_leave_runs_blind_to_the_pose_and_to_its_batch_mates(monkeypatch):
+    """With a wide revisit_radius every sweep end after the first is left on a random run: the runs steer on
+    odometry and IR only, and a run is the same alone and in a batch."""
+    cls = registry.get("snake_lanes")
+    leaves = []
+    sweep_end = cls._sweep_end
+
+    def counted(self, *args):
+        leave, new_sweep, done = sweep_end(self, *args)
+        leaves.append(int(leave.sum()))
+        return leave, new_sweep, done
+
+    monkeypatch.setattr(cls, "_sweep_end", counted)
+    world = World(walls=[arena_walls(0.4, 0.35)], start=(0.2, 0.17, 0.5), name="small")
+    eager = {"revisit_radius": 100.0}
+    blind_twin("snake_lanes", world, steps=1200, params=eager)
+    assert sum(leaves) >= 2, sum(leaves)  # both twins left a sweep
+    leaves.clear()
+    mine = Episode("snake_lanes", world, params=eager, seed=0, duration=45.0, physics="hybrid")
+    mate = Episode("snake_lanes", random_world(1105, size=(2.0, 2.0), clutter=0.15), params=eager, seed=1,
+                   duration=25.0, physics="hybrid")
+    alone = run_episodes([mine])[0]
+    together = run_episodes([mate, mine])[1]
+    assert sum(leaves) >= 2, sum(leaves)  # the run left a sweep, alone and in the batch
+    np.testing.assert_array_equal(alone.trajectory, together.trajectory)
+    assert alone.metrics["coverage"] == together.metrics["coverage"]
+
+
+def test_snake_lanes_never_starts_a_sweep_near_a_recent_sweep_origin(monkeypatch):
+    """Every sweep of a run in a small room with a plate starts at least revisit_radius from the origins of the
+    remembered_sweeps sweeps before it (where one would not, the spot was left first), unless max_leaves runs
+    in a row came before it, and some spot was left: without the rule sweeps restarted where earlier ones had,
+    the restart loop of issue 17."""
+    cls = registry.get("snake_lanes")
+    starts, leaves = [], []
+    remember, sweep_end = cls._remember, cls._sweep_end
+
+    def remembered(self, where, odo):
+        if where[0]:
+            starts.append((odo[0, :2].copy(), self.leaves[0]))
+        remember(self, where, odo)
+
+    def counted(self, *args):
+        leave, new_sweep, done = sweep_end(self, *args)
+        leaves.append(bool(leave[0]))
+        return leave, new_sweep, done
+
+    monkeypatch.setattr(cls, "_remember", remembered)
+    monkeypatch.setattr(cls, "_sweep_end", counted)
+    world = World(walls=[arena_walls(0.6, 0.5), thin_wall([(0.3, 0.2), (0.3, 0.3)])], start=(0.15, 0.25, 0.4),
+                  name="small")  # sweeps of a minute or two: corners come round again
+    run_episodes([Episode("snake_lanes", world, seed=0, duration=200.0, physics="hybrid")])
+    params = cls.Params()
+    assert len(starts) >= 3 and any(leaves), (len(starts), sum(leaves))
+    for k, (start, leaves_before) in enumerate(starts):
+        if leaves_before < params.max_leaves:
+            for earlier, _ in starts[max(0, k - params.remembered_sweeps):k]:
+                assert np.hypot(*(start - earlier)) >= params.revisit_radius

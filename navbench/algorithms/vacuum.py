@@ -69,6 +69,22 @@ tested); ``docs/algorithms.md`` has the measurements:
   during a boundary follow too. A follow that gives up (20 lane widths without
   getting back to the lane's line) starts the next lane where the robot is, but
   never behind the lane after the current one: the sweep never goes back.
+  Ours, against a restart loop: the robot remembers where its last
+  ``remembered_sweeps`` sweeps started (odometry, a few numbers, no map). A sweep
+  never starts within ``revisit_radius`` of one of them (it would repeat that
+  sweep): where a sweep ends, or the robot squares up to a wall, that near one,
+  the spot is left on spiral_rect's leave run (``leave_distance`` straight,
+  heading 45-135 degrees away from the boundary at random, a random 90-270
+  degree turn at obstacles), then the robot drives on to the next boundary and
+  starts a sweep there as at the start (square up, first lane along it); after
+  ``max_leaves`` runs in a row it starts there anyway (a room that small is
+  swept again rather than left for ever). Without it the corner where a sweep ended
+  decided the next sweep, deterministically, and a corner became an attractor:
+  in a corner pocket sweeps of one or two lanes restarted in the same corner,
+  and beside an interior wall sweeps alternated between the two ends of one
+  strip (furnished tuning room 308: 23 sweeps in 30 min, flat at 0.16 for 14
+  min). The run is random: a deterministic leave (following the boundary) took
+  room 308 from the strip to the same spot twice, and back.
 """
 
 from __future__ import annotations
@@ -81,6 +97,7 @@ from navbench.algorithms.base import Controller, Params, no_failure, param
 from navbench.algorithms.common import PS_FRONT_WIDE, both, first_of, hold_heading, rotate_towards, spin
 from navbench.algorithms.registry import register
 from navbench.world.epuck import AXLE_LENGTH, BODY_RADIUS, WHEEL_RADIUS
+from navbench.world.raycast import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -387,7 +404,8 @@ class SpiralRect(_Vacuum):
         return wheels, no_failure(obs)
 
 
-SEEK, ALIGN, PIVOT, LANE, SHIFT, AROUND = 0, 1, 2, 3, 4, 5
+SEEK, ALIGN, PIVOT, LANE, SHIFT, AROUND, LEAVE = 0, 1, 2, 3, 4, 5, 6
+LEAVE_TURNED = 0.3  # rad: a leave run turns in place until within this of its heading, then drives, steering
 
 
 @dataclass(frozen=True)
@@ -397,6 +415,17 @@ class SnakeLanesParams(LaneParams):
                               low=0.0, high=60.0, low_open=True)
     escape_time: float = param(0.6, "s", "ours", "a bump's escape: reverse for half of it, then turn away from "
                                "the boundary side", low=0.0, high=10.0, low_open=True)
+    remembered_sweeps: int = param(8, "-", "ours", "the origins of this many recent sweeps are remembered (a "
+                                   "ring of numbers, no map)", low=1, high=1000)
+    revisit_radius: float = param(4 * 2 * BODY_RADIUS, "m", "ours", "a sweep ending this near a remembered "
+                                  "sweep origin would repeat that sweep: the spot is left first", low=0.0,
+                                  high=100.0)
+    max_leaves: int = param(2, "-", "ours", "leave runs in a row at most: then a sweep starts where the robot "
+                            "squared up, near a remembered origin or not (a room that small is swept again)",
+                            low=1, high=1000)
+    leave_distance: float = param(20 * 2 * BODY_RADIUS, "m", "ours", "a revisited spot is left by a straight "
+                                  "run of this length, random turns at obstacles (spiral_rect's leave run), "
+                                  "then straight on to the next boundary", low=0.0, high=100.0, low_open=True)
 
 
 def follow_boundary(ir, side, speed, front_threshold=120.0, side_threshold=100.0, arc_ratio=0.25):
@@ -440,6 +469,9 @@ class SnakeLanes(_Vacuum):
         self.forward = np.zeros(n)  # m/s: the forward speed the last wheel command asked for
         self.stalled = np.zeros(n)  # s spent driving forward without the odometry moving
         self.escape = np.zeros(n)  # s left of a bump's escape (reverse, then turn away)
+        self.origins = np.full((n, self.params.remembered_sweeps, 2), np.nan)  # recent sweep origins (odometry, m)
+        self.sweeps = np.zeros(n, dtype=np.int64)  # sweeps started; origins[:, sweeps % remembered] is next
+        self.leaves = np.zeros(n, dtype=np.int64)  # leave runs since the last sweep started
 
     def _bump(self, moved, dt):
         """(B,) bool: a bump, the last ``stall_time`` s of forward wheel commands moved the odometry less
@@ -474,7 +506,11 @@ class SnakeLanes(_Vacuum):
         st = np.where(found, ALIGN, st)
         self.align_steps = np.where(found, 0, self.align_steps + 1)
         balance = ir[:, 7] - ir[:, 0]  # > 0: the wall is nearer on the left
-        aligned = (st == ALIGN) & ((np.abs(balance) < 0.1 * np.maximum(ir[:, 0], ir[:, 7])) | (self.align_steps > 60))
+        squared = (st == ALIGN) & ((np.abs(balance) < 0.1 * np.maximum(ir[:, 0], ir[:, 7])) | (self.align_steps > 60))
+        # A sweep starting here would repeat a recent one; but after max_leaves runs in a row (a small room,
+        # near remembered origins everywhere) it starts anyway, rather than leave for ever.
+        revisit = self._near_origin(odo) & (self.leaves < self.params.max_leaves)
+        aligned = squared & ~revisit
         self.h0 = np.where(aligned, odo[:, 2] + np.pi / 2, self.h0)  # the wall on the right
         self.origin = np.where(aligned[:, None], odo[:, :2], self.origin)
         self.s = np.where(aligned, 1.0, self.s)
@@ -511,14 +547,18 @@ class SnakeLanes(_Vacuum):
         self.lane_v = np.where(lost, np.fmax(v, self.lane_v + p.lane_width), self.lane_v)
         turn_back = shifted | lost
         self.d = np.where(turn_back, -self.d, self.d)
-        # The far side reached: sweep again across the lanes, from this corner, away from the far wall.
-        self.h0 = np.where(far_side, odo[:, 2], self.h0)
-        self.s = np.where(far_side, np.where(self._follow_side() > 0, 1.0, -1.0), self.s)
-        self.origin = np.where(far_side[:, None], odo[:, :2], self.origin)
-        self.d = np.where(far_side, 1.0, self.d)
-        self.lane_v = np.where(far_side, 0.0, self.lane_v)
-        self.extent = np.where(far_side[:, None], np.nan, self.extent)
-        relane = turn_back | back | far_side
+        # The far side reached: sweep again across the lanes, from this corner, away from the far wall; but
+        # where an earlier sweep started (a corner pocket, the ends of a strip beside a wall) leave the spot first.
+        leave, new_sweep, run_done = self._sweep_end(obs, st, far_side, squared, revisit, blocked)
+        st = np.where(leave, LEAVE, np.where(run_done, SEEK, st))
+        self._remember(new_sweep | aligned, odo)
+        self.h0 = np.where(new_sweep, odo[:, 2], self.h0)
+        self.s = np.where(new_sweep, np.where(self._follow_side() > 0, 1.0, -1.0), self.s)
+        self.origin = np.where(new_sweep[:, None], odo[:, :2], self.origin)
+        self.d = np.where(new_sweep, 1.0, self.d)
+        self.lane_v = np.where(new_sweep, 0.0, self.lane_v)
+        self.extent = np.where(new_sweep[:, None], np.nan, self.extent)
+        relane = turn_back | back | new_sweep
         self.target = np.where(relane, self.h0 + np.where(self.d > 0, 0.0, np.pi), self.target)
         st = np.where(relane, PIVOT, st)
         turning, error = rotate_towards(odo[:, 2], self.target, p.turn_speed)
@@ -532,13 +572,49 @@ class SnakeLanes(_Vacuum):
         reverse, turn_away = self.escape > 0.5 * p.escape_time, self.escape > 0.0
         wheels = first_of(
             [reverse[:, None], turn_away[:, None], (st == SEEK)[:, None], (st == ALIGN)[:, None],
-             (st == PIVOT)[:, None], (st == LANE)[:, None]],
+             ((st == PIVOT) | ((st == LEAVE) & (error >= LEAVE_TURNED)))[:, None], (st == LANE)[:, None],
+             (st == LEAVE)[:, None]],
             [both(-p.speed, -p.speed, n), spin(side, p.turn_speed), both(p.speed, p.speed, n),
-             spin(np.sign(balance), 0.5 * p.turn_speed), turning, hold_heading(odo[:, 2], lane_heading + steer, p.speed)],
+             spin(np.sign(balance), 0.5 * p.turn_speed), turning, hold_heading(odo[:, 2], lane_heading + steer, p.speed),
+             hold_heading(odo[:, 2], self.target, p.speed)],
             default=follow_boundary(ir, side, 0.6 * p.speed),
         )
         self.forward = 0.5 * WHEEL_RADIUS * (wheels[:, 0] + wheels[:, 1])
         return wheels, no_failure(obs)
+
+    def _near_origin(self, odo):
+        """(B,) bool: the odometry position of ``odo`` (B, 3) is within revisit_radius of a remembered sweep
+        origin."""
+        gap = self.origins - odo[:, None, :2]  # (B, remembered, 2); NaN where none yet: False below
+        return (np.hypot(gap[..., 0], gap[..., 1]) < self.params.revisit_radius).any(axis=1)
+
+    def _sweep_end(self, obs, st, far_side, squared, revisit, blocked):
+        """(leave (B,), new sweep (B,), run done (B,)) bool: where the spot is left on a straight run (a sweep
+        would start ``revisit`` (B,) near a remembered origin: where the sweep ``far_side`` (B,) ends, or where
+        the robot ``squared`` (B,) up to a wall), where a new sweep starts here (the other ends), and where a
+        run has gone leave_distance (on to the next boundary: SEEK). The run heads 45-135 degrees away from the
+        boundary (90-270 from a wall ahead), at random, and turns a random 90-270 degrees at obstacles
+        (spiral_rect's leave run); ``blocked`` (B,): the front."""
+        p = self.params
+        leave_side, leave_ahead = far_side & revisit, squared & revisit
+        heading = obs["odometry"][:, 2]
+        bounce = (st == LEAVE) & blocked & (np.abs(wrap_angle(self.target - heading)) < LEAVE_TURNED)  # driving
+        if np.any(leave_side | leave_ahead | bounce):
+            u = self.rng.uniform("snake_lanes_leave", obs["step"], 1)[:, 0]
+            self.target = np.where(leave_side, heading + self._follow_side() * np.pi * (0.25 + 0.5 * u), self.target)
+            self.target = np.where(leave_ahead | bounce, heading + np.pi * (0.5 + u), self.target)
+        leave = leave_side | leave_ahead
+        self.followed = np.where(leave, 0.0, self.followed)
+        self.leaves += leave
+        done = (st == LEAVE) & ~blocked & (self.followed >= p.leave_distance)
+        return leave, far_side & ~revisit, done
+
+    def _remember(self, where, odo):
+        """Store the odometry position of ``odo`` (B, 3) as a new sweep's origin, for ``where`` (B,)."""
+        rows = np.flatnonzero(where)
+        self.origins[rows, self.sweeps[rows] % self.params.remembered_sweeps] = odo[rows, :2]
+        self.sweeps[rows] += 1
+        self.leaves[rows] = 0
 
     def _follow_side(self):
         """(B,) +1: a boundary is followed on the right (turning towards the shift side from a lane
