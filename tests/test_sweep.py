@@ -277,10 +277,17 @@ def test_replay_reproduces_a_row_and_detects_a_tampered_one(reference, tmp_path,
         assert gif.n_frames == 31 and gif.size[0] == 480
     tampered = tmp_path / "tampered"
     shutil.copytree(out, tampered)
-    runs.loc[runs["run_id"] == run_id, "path_length_m"] += 1e-9
+    row = runs["run_id"] == run_id
+    runs.loc[row, "path_length_m"] += 0.01
     runs.to_parquet(tampered / "runs.parquet", index=False)
     assert main(["replay", str(tampered), run_id]) == 1
-    assert "NOT reproduced" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "NOT reproduced" in said and "last digits" not in said  # a changed result
+    runs.loc[row, "path_length_m"] = runs.loc[row, "path_length_m"] * (1 + 1e-13) - 0.01
+    runs.to_parquet(tampered / "runs.parquet", index=False)
+    assert main(["replay", str(tampered), run_id]) == 1
+    said = capsys.readouterr().out
+    assert "NOT reproduced" in said and "last digits" in said  # rounding, as on another CPU
     assert main(["replay", str(out), "0000"]) == 2
 
 
