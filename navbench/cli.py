@@ -40,17 +40,6 @@ def _seed(text):
     return value
 
 
-def _rounding_only(diffs, tolerance=1e-9):
-    """The largest relative difference of ``diffs`` {column: (stored, replayed)} if every one is a float
-    within ``tolerance`` of its stored value (the same run, rounded otherwise), else None."""
-    worst = 0.0
-    for old, new in diffs.values():
-        if not all(isinstance(v, float) and math.isfinite(v) for v in (old, new)):
-            return None
-        worst = max(worst, abs(new - old) / max(abs(old), abs(new)))
-    return worst if worst <= tolerance else None
-
-
 def _check_output(flag, path, suffix=None):
     """Refuse, before any work, an output file that could not be written: wrong suffix, missing or
     read-only folder, or a path that is a folder."""
@@ -289,7 +278,7 @@ def cmd_report(args):
 
 def cmd_replay(args):
     from navbench.metrics import METRICS_VERSION
-    from navbench.sweep.replay import metrics_version, replay
+    from navbench.sweep.replay import metrics_version, replay, rounding_only
 
     _check_output("--plot", args.plot, ".png")
     _check_animate(args)
@@ -312,7 +301,7 @@ def cmd_replay(args):
         for key, (old, new) in diffs.items():
             print(f"{key}: stored {old!r}, replayed {new!r}")
         print(f"run {args.run_id}: NOT reproduced ({len(diffs)} columns differ)")
-        rounding = _rounding_only(diffs)
+        rounding = rounding_only(diffs)
         if rounding is not None:
             print(f"every difference is in the last digits (at most {rounding:.1e} relative): floating-point "
                   "rounding, as another CPU's vector instructions give (docs/sweeps.md#reproducing-a-run)")

@@ -417,8 +417,9 @@ class SnakeLanesParams(LaneParams):
                                "the boundary side", low=0.0, high=10.0, low_open=True)
     remembered_sweeps: int = param(8, "-", "ours", "the origins of this many recent sweeps are remembered (a "
                                    "ring of numbers, no map)", low=1, high=1000)
-    revisit_radius: float = param(4 * 2 * BODY_RADIUS, "m", "ours", "a sweep ending this near a remembered "
-                                  "sweep origin would repeat that sweep: the spot is left first", low=0.0,
+    revisit_radius: float = param(4 * 2 * BODY_RADIUS, "m", "ours", "a sweep starting this near a remembered "
+                                  "sweep origin (where one ends, or where the robot squares up to a wall) would "
+                                  "repeat that sweep: the spot is left first", low=0.0,
                                   high=100.0)
     max_leaves: int = param(2, "-", "ours", "leave runs in a row at most: then a sweep starts where the robot "
                             "squared up, near a remembered origin or not (a room that small is swept again)",

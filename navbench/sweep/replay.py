@@ -132,3 +132,14 @@ def _same(a, b):
     if isinstance(a, (int, float)) and isinstance(b, (int, float)):
         return float(a) == float(b)
     return a == b
+
+
+def rounding_only(diffs, tolerance=1e-9):
+    """The largest relative difference of :func:`replay`'s ``diffs`` {column: (stored, replayed)} if every
+    one is a float within ``tolerance`` of its stored value (the same run, rounded otherwise), else None."""
+    worst = 0.0
+    for old, new in diffs.values():
+        if not all(isinstance(v, float) and math.isfinite(v) for v in (old, new)):
+            return None
+        worst = max(worst, abs(new - old) / max(abs(old), abs(new)))
+    return worst if worst <= tolerance else None
