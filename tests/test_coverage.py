@@ -8,7 +8,8 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
 from navbench import World
-from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region, _off_rows, _robot_sums
+from navbench.metrics import coverage
+from navbench.metrics.coverage import PREFILL_TILES, RESOLUTION, CoverageGrid, capsule_rows, coverable_area, coverable_region, _robot_sums, _still
 from navbench.world.epuck import BODY_RADIUS
 from navbench.world.geometry import arena_walls
 from navbench.world.raycast import point_segment_distance
@@ -437,15 +438,41 @@ def test_only_coverage_runs_get_a_grid_and_each_row_is_the_same_alone_and_beside
     assert run_bytes(world, 600.0, coverage=False) < run_bytes(world, 600.0)  # no tiles charged
 
 
-def test_the_kernels_off_capsule_rows_are_the_comparison_they_replace():
-    rng = np.random.default_rng(1000)
-    for _ in range(200):
-        w = int(rng.integers(1, 200))  # with a table and (past _OFF_TABLE_ROWS) without
-        first_row = np.floor(rng.random((5, 1)) * 50)
-        j0 = np.floor(rng.random((3, 5, 1)) * 60)  # some below the first row, some rows past the last
-        j1 = j0 + np.floor(rng.random((3, 5, 1)) * 80) - 10
-        rows = first_row + np.arange(w)
-        assert np.array_equal(_off_rows(j0 - first_row, j1 - first_row, w), (rows < j0) | (rows > j1))
+def _full_rows(monkeypatch, a, r, shape, fresh=None):
+    """(lengths (N, R), bounds (K + 1,)) of :func:`coverage._crescents` for robots standing at ``a``
+    (N, K, 2) with no robot skipped as still."""
+    monkeypatch.setattr(coverage, "_still", lambda x, dx, dy, fresh: np.zeros(len(x), dtype=bool))
+    _, bounds, _, lengths, _ = coverage._crescents(a, a.copy(), shape, r, fresh)
+    monkeypatch.undo()
+    return lengths, bounds
+
+
+def test_robots_standing_still_add_nothing_except_on_a_whole_sample_column(monkeypatch):
+    """``_still`` robots (every move still, not fresh, x not a whole column) get no rows: the rows they
+    would get hold no sample, for random radii and positions (rows at the disc's edge, off the grid
+    too). At a whole column the capsule test can keep a row the disc misses (r = 30.32..., y = 62.32...:
+    row 32 is 30.32... plus one ulp below): one sample, so such robots are computed."""
+    rng = np.random.default_rng(1002)
+    for _ in range(50):
+        n, k, r = int(rng.integers(1, 7)), 64, 20.0 + 20.0 * rng.random()
+        y = rng.integers(-40, 400, k) + np.where(rng.random(k) < 0.5, r, -r)  # rows at the disc's edge
+        y += rng.integers(-3, 4, k) * np.spacing(y) + rng.choice([0.0, 0.0, 0.3], k)
+        x = rng.integers(-40, 400, k) + rng.choice([0.5, 0.25, 1e-9, 1.0 - 2.0**-40], k)
+        a = np.broadcast_to(np.stack([x, y], axis=-1), (n, k, 2)).copy()
+        shape = np.broadcast_to([300.0, 300.0], (k, 2))
+        lengths, _ = _full_rows(monkeypatch, a, r, shape)
+        assert lengths.sum() == 0
+        assert _still(x, np.zeros((n, k)), np.zeros((n, k)), None).all()
+        assert not _still(x, np.zeros((n, k)), np.zeros((n, k)), np.ones(k, dtype=bool)).any()  # fresh: its disc
+    r, y = 30.321371710957575, 62.32137171095758
+    for x, samples in ((100.0, 1), (100.5, 0)):
+        a = np.array([[[x, y]]])
+        lengths, _ = _full_rows(monkeypatch, a, r, np.array([[300.0, 300.0]]))
+        assert lengths.sum() == samples
+        assert _still(np.array([x]), np.zeros((1, 1)), np.zeros((1, 1)), None)[0] == (samples == 0)
+    moving = np.zeros((3, 2))
+    moving[2, 1] = 1e-12
+    assert not _still(np.array([0.5, 0.5]), moving, np.zeros((3, 2)), None)[1]
 
 
 def test_the_kernels_per_robot_counts_are_each_robots_bits_robots_without_words_included():

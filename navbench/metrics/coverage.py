@@ -300,37 +300,41 @@ class CoverageGrid:
         if not self._started_all:
             fresh = ~(self._started if idx is None else self._started.take(idx))
         grid = (p - per[0]) / self.res - 0.5  # sample units
-        rows, runs, lengths, window = _crescents(grid[:-1], grid[1:], per[1], self.radius / self.res, fresh)
-        new = self._clear(rows, runs, window, per)
+        rows, bounds, runs, lengths, window = _crescents(grid[:-1], grid[1:], per[1], self.radius / self.res, fresh)
+        new = self._clear(rows, bounds, runs, window, per)
         target = slice(None) if idx is None else idx
         self.count[target] += new.sum(axis=0)
-        self.swept[target] += lengths.sum(axis=(0, 2)).astype(np.int64)
+        swept = np.zeros(len(rows) + 1)  # the running sum of the rows' samples (integers as floats: exact)
+        np.add.accumulate(lengths.sum(axis=0), out=swept[1:])
+        self.swept[target] += (swept[bounds[1:]] - swept[bounds[:-1]]).astype(np.int64)
         if fresh is not None:
             self._started[target] = True
             self._started_all = bool(self._started.all())
         return new
 
-    def _clear(self, rows, runs, window, per):
-        """Clear the bits of the N moves' ``runs`` ((4, N, K W) int64 plus ``_BIAS``, :func:`_crescents`) from the
-        words ``window`` (first, last) (K W,) of rows ``rows`` (K, W) of each robot's grid, allocating
-        the tiles first reached; returns (N, K) int64 the bits each move cleared first. When more than
-        an eighth of the words hold no uncovered coverable sample any more (late in a run), those get no
-        masks (dropping them costs about what masking an eighth more words does)."""
-        n, (k, w) = len(runs[0]), rows.shape
+    def _clear(self, rows, bounds, runs, window, per):
+        """Clear the bits of the N moves' ``runs`` ((4, N, R) int64 plus ``_BIAS``, :func:`_crescents`) from the
+        words ``window`` (first, last) (2, R) of rows ``rows`` (R,) of the robots' grids (robot i's rows
+        rows[bounds[i]:bounds[i + 1]]), allocating the tiles first reached; returns (N, K) int64 the bits
+        each move cleared first. When more than an eighth of the words hold no uncovered coverable sample
+        any more (late in a run), those get no masks (dropping them costs about what masking an eighth
+        more words does)."""
+        n, k = runs.shape[1], len(bounds) - 1
         first, last = window
         words_per_cell = np.maximum(last - first + 1, 0)
         m = int(words_per_cell.sum())
         if m == 0:
             return np.zeros((n, k), dtype=np.int64)
-        cell = np.repeat(np.arange(k * w), words_per_cell)  # each touched word's (robot, row), robot by robot
+        cell = np.repeat(np.arange(len(rows)), words_per_cell)  # each touched word's row, robot by robot
         word = np.repeat(first - (np.cumsum(words_per_cell) - words_per_cell), words_per_cell) + np.arange(m)
-        row_tile = (per[2][:, None] + (rows >> 8) * per[3][:, None]).reshape(-1)  # (K W,) each row's first tile
+        spans = bounds[1:] - bounds[:-1]
+        row_tile = np.repeat(per[2], spans) + (rows >> 8) * np.repeat(per[3], spans)  # (R,) each row's first tile
         tile = row_tile.take(cell, mode="clip") + (word >> 2)  # TILE_ROWS, TILE_WORDS
         where = self._tile_of.take(tile, mode="clip")
         if (where < 0).any():
             self._allocate(np.unique(tile[where < 0]))
             where = self._tile_of.take(tile, mode="clip")
-        row_word = ((rows & (TILE_ROWS - 1)) * TILE_WORDS).reshape(-1)  # each row's first word in its tiles
+        row_word = (rows & (TILE_ROWS - 1)) * TILE_WORDS  # each row's first word in its tiles
         pos = where * _TILE + row_word.take(cell, mode="clip") + (word & (TILE_WORDS - 1))
         flat = self.pool.reshape(-1)
         old = flat.take(pos, mode="clip")
@@ -348,7 +352,7 @@ class CoverageGrid:
             seen |= masks[s]
         flat[pos] = old & ~seen
         masks &= old
-        return _robot_sums(masks, np.searchsorted(cell, np.arange(k + 1) * w))  # each robot's words are contiguous
+        return _robot_sums(masks, np.searchsorted(cell, bounds))  # each robot's words are contiguous
 
     def _allocate(self, tiles):
         """Give the flat tile indices ``tiles`` (n,) pool tiles holding their coverable samples."""
@@ -531,38 +535,45 @@ def coverable_mask(world, standoff=0.02, factor=8):
 def _crescents(a, b, shape, r, fresh):
     """What the capsules of radius ``r`` from a to b (N, K, 2, sample units: N moves of K robots)
     add on each sample row to the discs at ``a`` (none at the first move of ``fresh`` (K,) robots;
-    None: no robot is), clipped to the grids of ``shape`` (K, 2) rows, columns. Returns
-    (rows (K, W) int64, each robot's rows spanned by its N moves; runs (4, N, K W) int64 plus ``_BIAS``:
-    per move and row the first sample and the end (last + 1) of the run left of the disc, then of the
-    run right of it (together the capsule's run less the disc's; empty where end <= first); lengths
-    (N, K, W) float, their samples; window (first, last) (K W,) int64, the words that each row's runs
-    of the N moves reach).
+    None: no robot is), clipped to the grids of ``shape`` (K, 2) rows, columns. Each robot gets the
+    rows its N moves span (none if :func:`_still`), the robots' rows one after another, R in all.
+    Returns (rows (R,) int64; bounds (K + 1,) int64, robot i's rows being rows[bounds[i]:bounds[i + 1]];
+    runs (4, N, R) int64 plus ``_BIAS``: per move and row the first sample and the end (last + 1) of
+    the run left of the disc, then of the run right of it (together the capsule's run less the disc's;
+    empty where end <= first); lengths (N, R) float, their samples; window (first, last) (2, R) int64,
+    the words that each row's runs of the N moves reach).
 
     The float operations are :func:`capsule_rows`' and the disc's, element by element (so the
-    samples are the same), on whole (N, K, W) arrays: NumPy's loops over a broadcast operand or
-    against a scalar bound are several times slower than over two arrays of one shape.
+    samples are the same), on whole (N, R) arrays: NumPy's loops over a broadcast operand or
+    against a scalar bound are several times slower than over two arrays of one shape. A robot's
+    rows are only its own (no padding to the widest robot's: 13 % fewer rows at 64 worlds).
     """
     n, k = a.shape[:2]
-    ax, ay, by = a[..., 0:1], a[..., 1:2], b[..., 1:2]
+    ax, ay, by = a[..., 0], a[..., 1], b[..., 1]  # (N, K)
     j0 = np.maximum(np.ceil(np.minimum(ay, by) - r), 0.0)
-    j1 = np.minimum(np.floor(np.maximum(ay, by) + r), shape[:, 0:1] - 1)
-    first_row = j0.min(axis=0)  # (K, 1)
-    rows = first_row + np.arange(max(int((j1.max(axis=0) - first_row).max()) + 1, 1))  # (K, W)
-    w = rows.shape[1]
-    dx, dy = b[..., 0:1] - ax, by - ay
+    j1 = np.minimum(np.floor(np.maximum(ay, by) + r), shape[:, 0] - 1)
+    first_row = j0.min(axis=0)  # (K,)
+    dx, dy = b[..., 0] - ax, by - ay
+    spans = np.maximum(j1.max(axis=0) - first_row + 1.0, 0.0)
+    spans[_still(ax[0], dx, dy, fresh)] = 0.0
+    spans = spans.astype(np.intp)
+    bounds = np.zeros(k + 1, dtype=np.int64)
+    np.add.accumulate(spans, out=bounds[1:])
+    rows = np.repeat(first_row - bounds[:-1], spans)
+    rows += np.arange(bounds[-1], dtype=float)  # (R,) integers as floats
     length = np.hypot(dx, dy)
     inv = 1.0 / np.where(dy == 0.0, 1e-300, dy)  # as capsule_rows
     reach = np.abs(inv) * (r * dx / np.where(length == 0.0, 1.0, length))
-    full = (n, k, w)  # the terms used more than once, as whole arrays; the others broadcast
-    block, scratch = _scratch(full, 11)  # t, t_hi, reach_, ei end as the four runs, in this order
-    ax_, dx_, dy_, half_t, e, root, t, t_hi, reach_, ei, lengths = scratch
-    for out, term in ((ax_, ax), (dx_, dx), (dy_, dy), (reach_, reach), (half_t, np.abs(r * inv))):
-        np.copyto(out, term)
-    ax, dx, dy, reach = ax_, dx_, dy_, reach_
+    # the per-move terms row by row, (9, N, R), in one repeat; t, t_hi, reach_, ei (slots 5-8) end as the four runs
+    terms = np.repeat(np.stack([ax, dx, dy, np.abs(r * inv), ay, j1, j0, reach, inv]), spans, axis=2)
+    ax, dx, dy, half_t, e, t, t_hi, reach, ei = terms
+    full = e.shape
+    root, lengths = _scratch(full, 2)[1]
     zero, one, off = _constants(full)
-    off_capsule = _off_rows(j0 - first_row, j1 - first_row, w)  # rows < j0 | rows > j1
-    np.subtract(rows, ay, out=e)  # (N, K, W)
-    np.multiply(e, inv, out=ei)
+    off_capsule = np.less(rows, t_hi)  # rows < j0 | rows > j1 (read before t and t_hi are overwritten)
+    off_capsule |= rows > t
+    np.subtract(rows, e, out=e)
+    np.multiply(e, ei, out=ei)  # e * inv
     np.minimum(np.add(ei, half_t, out=t_hi), one, out=t_hi)
     t_lo = np.maximum(np.subtract(ei, half_t, out=half_t), zero, out=half_t)
     off_capsule |= t_lo > t_hi
@@ -572,15 +583,15 @@ def _crescents(a, b, shape, r, fresh):
     c_first[off_capsule] = _EMPTY  # past every grid
     np.floor(np.add(c_end, ax, out=c_end), out=c_end)
     c_end += 1.0
-    np.maximum(np.minimum(c_end, shape[:, 1:2], out=c_end), zero, out=c_end)  # last sample + 1 (off it, hi
-    q = np.subtract(r * r, np.multiply(e, e, out=e), out=e)  # may be -1e300)
+    np.maximum(np.minimum(c_end, np.repeat(shape[:, 1], spans), out=c_end), zero, out=c_end)  # last sample + 1
+    q = np.subtract(r * r, np.multiply(e, e, out=e), out=e)  # (off it, hi may be -1e300)
     half = np.sqrt(np.maximum(q, zero, out=reach), out=reach)
     # gone: 0 on the disc's rows, -2^40 off them (|q| >= 1e-13 there) and at a fresh robot's first move. The
     # disc's centre ax + gone is ax itself where gone is 0 (x + 0 is x), so the disc's runs are the same floats;
     # elsewhere it is about 2^40 left of every grid, and so is its run (half is 0 there): nothing is cut out
     gone = np.maximum(np.multiply(np.minimum(q, zero, out=q), 1e30, out=q), off, out=q)
     if fresh is not None:
-        gone[0, fresh] = -_EMPTY
+        gone[0, np.repeat(fresh, spans)] = -_EMPTY
     centre = np.add(ax, gone, out=ax)
     d_first = np.ceil(np.subtract(centre, half, out=t_hi), out=t_hi)
     d_end = np.floor(np.add(centre, half, out=half), out=half)
@@ -597,42 +608,37 @@ def _crescents(a, b, shape, r, fresh):
     span_end = np.multiply(np.subtract(c_end, left_end, out=left), right, out=left)
     span_end += left_end
     span_end -= none
-    window = np.empty((2, k, w))
+    window = np.empty((2, full[1]))
     np.minimum.reduce(span_first, axis=0, out=window[0])
     np.maximum.reduce(span_end, axis=0, out=window[1])
     window[1] -= 1.0
     window *= 1.0 / 64.0
-    window = _to_int(np.floor(window, out=window)).reshape(2, -1)  # (first, last) word of each row's runs
-    runs = block[6:10]  # c_first, left_end, right_first, c_end: integers as floats, to int64 in one pass
+    window = _to_int(np.floor(window, out=window))  # (first, last) word of each row's runs
+    runs = terms[5:9]  # c_first, left_end, right_first, c_end: integers as floats, to int64 in one pass
     runs += _MAGIC
-    return rows.astype(np.int64), runs.view(np.int64).reshape(4, n, k * w), lengths, window
+    return rows.astype(np.int64), bounds, runs.view(np.int64), lengths, window
 
 
-_OFF = {}  # W -> ((W + 1)^2, W) bool: row [lo (W + 1) + h] is w < lo or w >= h; a few recent W kept
-_OFF_TABLE_ROWS = 96  #: the widest W with a table (0.9 MB); wider blocks (a lone robot's 32 moves span 59-141
-#: rows in the vacuum bench, a new W in 93 % of its blocks) compare instead of building a table of megabytes
+def _still(x, dx, dy, fresh):
+    """(K,) bool: robots whose N moves (N, K) ``dx``, ``dy`` from column ``x`` (K,) (sample units)
+    provably add no sample to their discs, so :func:`_crescents` gives them no rows: every move still
+    (dx = dy = 0), not ``fresh`` (K,) (a fresh robot's first move has no disc), x not a whole column.
 
-
-def _off_rows(lo, hi, w):
-    """(N, K, W) bool: the row offsets 0..W-1 below ``lo`` or above ``hi`` (N, K, 1), integers as
-    floats (a row's offset from its robot's first row), by one row lookup in a kept table (a
-    broadcast comparison costs several times more at 64 robots) for W up to :data:`_OFF_TABLE_ROWS`."""
-    if w > _OFF_TABLE_ROWS:
-        offsets = np.arange(w, dtype=float)
-        return (offsets < lo) | (offsets > hi)
-    table = _OFF.get(w)
-    if table is None:
-        if len(_OFF) >= 8:
-            _OFF.pop(next(iter(_OFF)))
-        ends, offsets = np.arange(w + 1), np.arange(w)
-        table = _OFF[w] = ((offsets < ends[:, None, None]) | (offsets >= ends[None, :, None])).reshape(-1, w)
-    at = np.multiply(np.minimum(np.maximum(lo, 0.0), w), w + 1)  # the table row (integers as floats: exact)
-    at += np.minimum(np.maximum(hi + 1.0, 0.0), w)  # w > hi: w >= hi + 1
-    return table.take(at.astype(np.intp).reshape(-1), axis=0).reshape(hi.shape[:2] + (w,))
+    Why exact: with dx = dy = 0, t dy and t dx are 0 for every clipped t, so each capsule end's root
+    is the disc's half = sqrt(max(r^2 - e^2, 0)) (the same operations) and the capsule's run is
+    [ceil(-half + x), floor(half + x) + 1) clipped to the grid. On the disc's rows (gone = 0) the disc's
+    run is the same floats, unclipped, and both crescents are empty. Off them half = 0 and the disc's run
+    lies at or left of x (gone <= 0), so only [ceil(x), floor(x) + 1) can remain: empty unless x is an
+    integer (where the capsule test keeps a row the disc misses; such robots are computed). Off the
+    capsule's rows its run starts past the grid (_EMPTY) anyway."""
+    still = ~np.logical_or.reduce(np.logical_or(dx, dy), axis=0)
+    if fresh is not None:
+        still &= ~fresh
+    return still & (x != np.floor(x))
 
 
 def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
-    """(N, K, W) :func:`capsule_rows`' ``hi`` (``side`` 1) or ``lo`` (-1) from its unclipped ``t``
+    """(N, R) :func:`capsule_rows`' ``hi`` (``side`` 1) or ``lo`` (-1) from its unclipped ``t``
     (overwritten and returned; ``root``: scratch), by the same float operations."""
     np.minimum(np.maximum(t, t_lo, out=t), t_hi, out=t)
     np.multiply(t, dy, out=root)
@@ -643,7 +649,7 @@ def _capsule_end(e, t, t_lo, t_hi, dx, dy, r, zero, root, side):
 
 
 _SCRATCH = threading.local()  # each thread's own buffer: grids stepped in threads do not share it
-_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (11 of them: 5.8 MB at most per thread)
+_SCRATCH_MAX = 1 << 16  #: elements kept per scratch array (2 of them now: 1 MB at most per thread)
 
 
 def _scratch(shape, count):
@@ -667,7 +673,7 @@ def _scratch(shape, count):
 
 
 _CONSTANTS = [np.zeros((3, 0)), None]  # the values (3, kept); the last shape asked and its views
-_CONSTANTS_MAX = 1 << 18  #: elements kept (6 MB): 64 robots' blocks of 4 moves need about 18,000
+_CONSTANTS_MAX = 1 << 18  #: elements kept (6 MB): 64 robots' blocks of 6 moves need about 24,000
 
 
 def _constants(shape):
