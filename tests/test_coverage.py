@@ -363,11 +363,24 @@ def _row_twin(grid, b, moves):
     return covered, new, swept
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+def _whole_columns(x, origin, res):
+    """``x`` (m) moved to the nearest positions whose sample column (x - origin) / res - 0.5 is a whole number."""
+    out, origin = x.copy(), np.broadcast_to(origin, x.shape)
+    for i, v in np.ndenumerate(x):
+        for k in (0, 1, -1, 2, -2, 3, -3):
+            c = origin[i] + (np.round((v - origin[i]) / res - 0.5) + k + 0.5) * res
+            if (c - origin[i]) / res - 0.5 == np.floor((c - origin[i]) / res - 0.5):
+                out[i] = c
+                break
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_blocks_of_moves_mark_and_count_exactly_the_samples_of_the_row_twin(seed):
     """Pins the kernel's samples, per-move counts and swept counts to ``capsule_rows`` row by row: steps of
     the loop's size, spins, moves along the rows and columns, long moves, robots at and past the grids'
-    edges, fresh robots, subsets of robots moving, blocks of 1-7 moves."""
+    edges, fresh robots, subsets of robots moving, blocks of 1-7 moves; seed 2 with poses on whole sample
+    columns too (where the kernel must move the disc off the rows it misses)."""
     rng = np.random.default_rng(1000 + seed)
     worlds = [World(walls=[arena_walls(0.3 + 0.1 * k, 0.25)], start=(0.1, 0.1, 0.0)) for k in range(3)]
     grid = CoverageGrid(worlds, standoff=0.0)
@@ -379,6 +392,9 @@ def test_blocks_of_moves_mark_and_count_exactly_the_samples_of_the_row_twin(seed
         steps[rng.random((size, 3)) < 0.2, 1] = 0.0  # along a row
         steps[rng.random((size, 3)) < 0.1, 0] = 0.0  # along a column
         block = np.clip(pos + np.concatenate([np.zeros((1, 3, 2)), np.cumsum(steps, axis=0)]), -0.05, 0.45)
+        if seed == 2:
+            whole = np.flatnonzero(rng.random(3) < 0.5)
+            block[1:, whole, 0] = _whole_columns(block[1:, whole, 0], grid.origins[whole, 0], grid.res)
         new = grid.update_steps(block, who)
         for b in np.flatnonzero(who):
             moves[b] += list(zip(block[:-1, b], block[1:, b]))

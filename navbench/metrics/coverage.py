@@ -549,7 +549,8 @@ def _crescents(a, b, shape, r, fresh):
     rows are only its own (no padding to the widest robot's: 13 % fewer rows at 64 worlds).
     """
     n, k = a.shape[:2]
-    ax, ay, by = a[..., 0], a[..., 1], b[..., 1]  # (N, K)
+    x = ax = a[..., 0]  # (N, K)
+    ay, by = a[..., 1], b[..., 1]
     j0 = np.maximum(np.ceil(np.minimum(ay, by) - r), 0.0)
     j1 = np.minimum(np.floor(np.maximum(ay, by) + r), shape[:, 0] - 1)
     first_row = j0.min(axis=0)  # (K,)
@@ -586,13 +587,15 @@ def _crescents(a, b, shape, r, fresh):
     np.maximum(np.minimum(c_end, np.repeat(shape[:, 1], spans), out=c_end), zero, out=c_end)  # last sample + 1
     q = np.subtract(r * r, np.multiply(e, e, out=e), out=e)  # (off it, hi may be -1e300)
     half = np.sqrt(np.maximum(q, zero, out=reach), out=reach)
-    # gone: 0 on the disc's rows, -2^40 off them (|q| >= 1e-13 there) and at a fresh robot's first move. The
-    # disc's centre ax + gone is ax itself where gone is 0 (x + 0 is x), so the disc's runs are the same floats;
-    # elsewhere it is about 2^40 left of every grid, and so is its run (half is 0 there): nothing is cut out
-    gone = np.maximum(np.multiply(np.minimum(q, zero, out=q), 1e30, out=q), off, out=q)
-    if fresh is not None:
-        gone[0, np.repeat(fresh, spans)] = -_EMPTY
-    centre = np.add(ax, gone, out=ax)
+    centre, gone = ax, q  # q's array is scratch from here
+    if fresh is not None or _whole_column(x):  # else off the disc's rows (half = 0) its run is empty: no gone
+        # gone: 0 on the disc's rows, -2^40 off them (|q| >= 1e-13 there) and at a fresh robot's first move. The
+        # disc's centre ax + gone is ax itself where gone is 0 (x + 0 is x), so the disc's runs are the same floats;
+        # elsewhere it is about 2^40 left of every grid, and so is its run (half is 0 there): nothing is cut out
+        gone = np.maximum(np.multiply(np.minimum(q, zero, out=q), 1e30, out=q), off, out=q)
+        if fresh is not None:
+            gone[0, np.repeat(fresh, spans)] = -_EMPTY
+        centre = np.add(ax, gone, out=ax)
     d_first = np.ceil(np.subtract(centre, half, out=t_hi), out=t_hi)
     d_end = np.floor(np.add(centre, half, out=half), out=half)
     d_end += 1.0
@@ -617,6 +620,16 @@ def _crescents(a, b, shape, r, fresh):
     runs = terms[5:9]  # c_first, left_end, right_first, c_end: integers as floats, to int64 in one pass
     runs += _MAGIC
     return rows.astype(np.int64), bounds, runs.view(np.int64), lengths, window
+
+
+def _whole_column(x):
+    """Whether any of the moves' start columns ``x`` (N, K, sample units) is a whole number.
+
+    Off its rows the disc's run is [ceil(x - 0), floor(x + 0) + 1), empty unless x is whole: then the
+    capsule's run there is left whole (one run, not cut out: :func:`_crescents` moves the disc off
+    those rows, `gone`), and otherwise it is the same samples (at most cut in two at x's column, the
+    same bits, lengths and window)."""
+    return bool(np.equal(x, np.floor(x)).any())
 
 
 def _still(x, dx, dy, fresh):
@@ -715,9 +728,9 @@ def _robot_sums(masks, bounds):
     np.bitwise_count(masks, out=counts[:, :m])
     counts[:, m] = 0
     starts = bounds[:-1]
-    sums = np.add.reduceat(counts, starts, axis=1, dtype=np.int64)  # for an empty range reduceat gives the
-    sums *= starts < bounds[1:]  # word at its start (another robot's, or the 0 past the last): robots without words get 0
-    return sums
+    sums = np.add.reduceat(counts, starts, axis=1, dtype=np.uint32)  # (< 2^26 words a robot: no overflow; for an
+    sums *= starts < bounds[1:]  # empty range reduceat gives the word at its start (another robot's, or the 0 past
+    return sums.astype(np.int64)  # the last): robots without words get 0
 
 
 def _run_bits(first, end):
