@@ -466,11 +466,13 @@ def coverage_block(batch):
     """How many control steps the episode loop hands the coverage grid at once for ``batch`` robots:
     32 for one (a step of one robot costs the grid's NumPy calls, which a block shares), fewer for
     larger batches, whose cost is in the data (measured: benchmarks/coverage_kernel.py), yet at least
-    384 // batch up to 6 (6 for 42-64 robots, 3 for 128): a block's work per row of its window (the
-    row's words, tiles and masks' set-up) is shared by its moves too. The same kernel in lockstep,
-    process time, 2026-12-18, load 3.7-4.7, against the blocks of 256 // batch: 64 robots in 6 / in 4
-    0.980 fresh, 0.949 late (8 / 4: 1.048, 0.994); 128 robots 3 / 2 0.936, 0.864 (4 / 2: 0.897, 0.944)."""
-    return max(1, min(32, 256 // max(batch, 1)), min(6, 384 // max(batch, 1)))
+    512 // batch up to 8 (8 for 33-64 robots, 4 for 128): a block's work per row of its window (the
+    row's words, tiles and masks' set-up) is shared by its moves too, and since each robot's rows are
+    its own (2026-12-18, kern2) a longer block no longer widens every robot's rows. The same kernel in
+    lockstep, process time, 2026-12-18 09:59-10:03 UTC, load 1.0-2.4, blocks of 8 / of 6: 64 robots
+    0.96-1.005 fresh, 0.95-0.97 late (4 runs), 37 robots 0.95-0.96 / 0.92-0.94, 47 robots 0.97 / 0.98;
+    128 robots 4 / 3 0.92-0.93 / 0.93-0.96; 160 robots 3 / 2 0.89 / 0.89; 224 robots 2 / 1 0.74 / 0.71."""
+    return max(1, min(32, 256 // max(batch, 1)), min(8, 512 // max(batch, 1)))
 
 
 class _BatchCoverage:
