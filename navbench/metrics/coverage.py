@@ -326,7 +326,7 @@ class CoverageGrid:
         if m == 0:
             return np.zeros((n, k), dtype=np.int64)
         cell = np.repeat(np.arange(len(rows)), words_per_cell)  # each touched word's row, robot by robot
-        word = np.repeat(first - (np.cumsum(words_per_cell) - words_per_cell), words_per_cell) + np.arange(m)
+        word = np.repeat(first - (np.add.accumulate(words_per_cell) - words_per_cell), words_per_cell) + np.arange(m)
         spans = bounds[1:] - bounds[:-1]
         row_tile = np.repeat(per[2], spans) + (rows >> 8) * np.repeat(per[3], spans)  # (R,) each row's first tile
         tile = row_tile.take(cell, mode="clip") + (word >> 2)  # TILE_ROWS, TILE_WORDS
@@ -338,9 +338,10 @@ class CoverageGrid:
         pos = where * _TILE + row_word.take(cell, mode="clip") + (word & (TILE_WORDS - 1))
         flat = self.pool.reshape(-1)
         old = flat.take(pos, mode="clip")
-        if 8 * np.count_nonzero(old) < 7 * m:  # many words without uncovered samples (late in a run): dropped
-            live = np.flatnonzero(old)
-            cell, word, pos, old = cell[live], word[live], pos[live], old[live]
+        live = old != 0  # (a bool array's nonzero and take cost half of flatnonzero's and fancy indexing's)
+        if 8 * np.count_nonzero(live) < 7 * m:  # many words without uncovered samples (late in a run): dropped
+            live = live.nonzero()[0]
+            cell, word, pos, old = cell.take(live), word.take(live), pos.take(live), old.take(live)
         base = (word << 6) + _BIAS
         ends = runs.take(cell, axis=2)  # (4, N, M)
         ends -= base  # from each word's bit 0 (in place: no second array of 4 N M)
