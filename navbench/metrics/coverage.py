@@ -566,7 +566,7 @@ def _crescents(a, b, shape, r, fresh):
     length = np.hypot(dx, dy)
     inv = 1.0 / np.where(dy == 0.0, 1e-300, dy)  # as capsule_rows
     reach = np.abs(inv) * (r * dx / np.where(length == 0.0, 1.0, length))
-    # the per-move terms row by row, (9, N, R), in one repeat; t, t_hi, reach_, ei (slots 5-8) end as the four runs
+    # the per-move terms row by row, (9, N, R), in one repeat; t, t_hi, reach, ei (slots 5-8) end as the four runs
     terms = np.repeat(np.stack([ax, dx, dy, np.abs(r * inv), ay, j1, j0, reach, inv]), spans, axis=2)
     ax, dx, dy, half_t, e, t, t_hi, reach, ei = terms
     full = e.shape
