@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 
 from navbench.algorithms import registry
-from navbench.algorithms.vacuum import AROUND, LANE, SHIFT
+from navbench.algorithms.vacuum import ALIGN, AROUND, LANE, LEAVE, SHIFT
 from navbench.episode import Episode, _sensor_config, run_episodes
 from navbench.world.epuck import BODY_RADIUS, WHEEL_RADIUS
 from navbench.world.generate import random_world
 from navbench.world.geometry import World, arena_walls, thin_wall
 from navbench.world.noise import Streams
+from navbench.world.raycast import wrap_angle
 from navbench.world.scenarios import scenario
 from navbench.world.sim import Simulation
 from tests.twins import blind_twin, observation
@@ -256,3 +257,39 @@ def test_snake_lanes_never_starts_a_sweep_near_a_recent_sweep_origin(monkeypatch
         if leaves_before < params.max_leaves:
             for earlier, _ in starts[max(0, k - params.remembered_sweeps):k]:
                 assert np.hypot(*(start - earlier)) >= params.revisit_radius
+
+
+def _leave_headings(state, origin_offset, seeds=8):
+    """(leave run's heading - heading from the remembered origin to the robot) (seeds,) rad, wrapped, one step
+    after a spot is left: robots in a 1 m room facing the wall at x = 1 from 5 cm, one episode seed each, with a
+    sweep origin remembered ``origin_offset`` (2,) m from the robot; ``state`` ALIGN: the robot has squared up to
+    the wall, SHIFT: its sweep ends there (the shift gained no ground, the boundary on its right)."""
+    world = World(walls=[arena_walls(1.0, 1.0)], start=(0.95, 0.5, 0.0), name="facing a wall")
+    controller = registry.get("snake_lanes")({})
+    with Simulation([world] * seeds, seeds=[0] * seeds, sensors=_sensor_config(controller, True)) as sim:
+        obs = observation(sim.observe(), sim, False)
+        controller.reset(obs, Streams([(world.hash, None, k) for k in range(seeds)]))
+        odo = obs["odometry"]
+        controller.state[:] = state
+        controller.h0[:] = odo[:, 2] - np.pi / 2  # a shift along +h0 + pi/2: towards the wall
+        controller.origin[:] = odo[:, :2] - [0.0, -1.0]
+        controller.followed[:] = 5 * controller.params.lane_width  # a shift: the sweep ends
+        controller.origins[:, 0] = odo[:, :2] + origin_offset
+        controller.sweeps[:] = 1
+        controller.act(obs)
+        assert (controller.state == LEAVE).all(), controller.state
+        away = np.arctan2(-origin_offset[1], -origin_offset[0])
+        return wrap_angle(controller.target - away)
+
+
+def test_snake_lanes_leaves_away_from_the_sweep_origin_it_is_near():
+    """A spot near a remembered sweep origin is left heading away from that origin (within leave_spread / 2),
+    where the boundary allows: the old sweep went from there, the ground across is likelier new. Before, the run's
+    heading was uniform over the headings away from the boundary, and in the maps corridor a sweep that ended
+    at the left end near the first sweep's origin was left back over the swept third (15 min: 44 %, 83 % without
+    the rule); leaving away from the origin sends it down the corridor."""
+    spread = registry.get("snake_lanes").Params().leave_spread
+    squared = _leave_headings(ALIGN, np.array([0.0, -0.2]))  # the origin along the wall on the right
+    assert np.abs(squared).max() <= 0.5 * spread + 1e-9, squared
+    ended = _leave_headings(SHIFT, np.array([-0.2, 0.0]))  # the sweep ended at the wall, its origin behind
+    assert np.abs(ended).max() <= 0.5 * spread + 1e-9, ended

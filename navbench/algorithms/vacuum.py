@@ -73,9 +73,12 @@ tested); ``docs/algorithms.md`` has the measurements:
   ``remembered_sweeps`` sweeps started (odometry, a few numbers, no map). A sweep
   never starts within ``revisit_radius`` of one of them (it would repeat that
   sweep): where a sweep ends, or the robot squares up to a wall, that near one,
-  the spot is left on spiral_rect's leave run (``leave_distance`` straight,
-  heading 45-135 degrees away from the boundary at random, a random 90-270
-  degree turn at obstacles), then the robot drives on to the next boundary and
+  the spot is left on spiral_rect's leave run (``leave_distance`` straight, a
+  random 90-270 degree turn at obstacles), heading away from the nearest
+  remembered origin (within ``leave_spread``, at random; turned onto the
+  nearest heading 45-135 degrees away from the boundary, or 90-270 from a wall
+  ahead, where it is not one): the old sweep went from there, so the ground
+  across is likelier new (in a corridor, further down it). Then the robot drives on to the next boundary and
   starts a sweep there as at the start (square up, first lane along it); after
   ``max_leaves`` runs in a row it starts there anyway (a room that small is
   swept again rather than left for ever). Without it the corner where a sweep ended
@@ -84,7 +87,9 @@ tested); ``docs/algorithms.md`` has the measurements:
   and beside an interior wall sweeps alternated between the two ends of one
   strip (furnished tuning room 308: 23 sweeps in 30 min, flat at 0.16 for 14
   min). The run is random: a deterministic leave (following the boundary) took
-  room 308 from the strip to the same spot twice, and back.
+  room 308 from the strip to the same spot twice, and back. Uniformly random
+  headings (the first version) sent the robot in the maps corridor back over
+  the swept part (15 min: 44 % against 83 % without the rule).
 """
 
 from __future__ import annotations
@@ -427,6 +432,9 @@ class SnakeLanesParams(LaneParams):
     leave_distance: float = param(20 * 2 * BODY_RADIUS, "m", "ours", "a revisited spot is left by a straight "
                                   "run of this length, random turns at obstacles (spiral_rect's leave run), "
                                   "then straight on to the next boundary", low=0.0, high=100.0, low_open=True)
+    leave_spread: float = param(np.pi / 2, "rad", "ours", "a leave run heads away from the remembered sweep origin "
+                                "nearest the robot, within +-half this at random (then turned onto the nearest "
+                                "heading away from the boundary, if need be)", low=0.0, high=2 * np.pi)
 
 
 def follow_boundary(ir, side, speed, front_threshold=120.0, side_threshold=100.0, arc_ratio=0.25):
@@ -441,6 +449,15 @@ def follow_boundary(ir, side, speed, front_threshold=120.0, side_threshold=100.0
     away = spin(side, speed)  # right-hand boundary: turn left in place
     towards = np.where(right[:, None], both(speed, arc_ratio * speed, n), both(arc_ratio * speed, speed, n))
     return first_of([front[:, None], ~seen[:, None]], [away, towards], default=both(speed, speed, n))
+
+
+def on_arc(angle, low, high):
+    """(B,) rad: ``angle`` (B,) where it lies on the arc from ``low`` counter-clockwise to ``high`` (rad, low <=
+    high < low + 2 pi), else the arc's nearer end (angles returned in [low, high])."""
+    past_low = np.mod(angle - low, 2 * np.pi)
+    width = high - low
+    beyond = past_low - width  # how far past high; 2 pi - past_low: how far short of low
+    return low + np.where(past_low <= width, past_low, np.where(beyond < 2 * np.pi - past_low, width, 0.0))
 
 
 @register
@@ -589,21 +606,35 @@ class SnakeLanes(_Vacuum):
         gap = self.origins - odo[:, None, :2]  # (B, remembered, 2); NaN where none yet: False below
         return (np.hypot(gap[..., 0], gap[..., 1]) < self.params.revisit_radius).any(axis=1)
 
+    def _away_heading(self, odo):
+        """(B,) rad: the heading from the remembered sweep origin nearest the odometry position of ``odo``
+        (B, 3) to it (the run leaves that origin behind); 0 where none is remembered."""
+        gap = odo[:, None, :2] - self.origins  # (B, remembered, 2)
+        dist = np.where(np.isnan(gap[..., 0]), np.inf, np.hypot(gap[..., 0], gap[..., 1]))
+        nearest = gap[np.arange(len(gap)), np.argmin(dist, axis=1)]
+        return np.arctan2(np.nan_to_num(nearest[:, 1]), np.nan_to_num(nearest[:, 0]))
+
     def _sweep_end(self, obs, st, far_side, squared, revisit, blocked):
         """(leave (B,), new sweep (B,), run done (B,)) bool: where the spot is left on a straight run (a sweep
         would start ``revisit`` (B,) near a remembered origin: where the sweep ``far_side`` (B,) ends, or where
         the robot ``squared`` (B,) up to a wall), where a new sweep starts here (the other ends), and where a
-        run has gone leave_distance (on to the next boundary: SEEK). The run heads 45-135 degrees away from the
-        boundary (90-270 from a wall ahead), at random, and turns a random 90-270 degrees at obstacles
-        (spiral_rect's leave run); ``blocked`` (B,): the front."""
+        run has gone leave_distance (on to the next boundary: SEEK). The run heads away from the nearest
+        remembered origin, +-leave_spread / 2 at random, turned onto the nearest heading 45-135 degrees away
+        from the boundary (90-270 from a wall ahead) where it is not one, and turns a random 90-270 degrees at
+        obstacles (spiral_rect's leave run); ``blocked`` (B,): the front."""
         p = self.params
         leave_side, leave_ahead = far_side & revisit, squared & revisit
         heading = obs["odometry"][:, 2]
         bounce = (st == LEAVE) & blocked & (np.abs(wrap_angle(self.target - heading)) < LEAVE_TURNED)  # driving
         if np.any(leave_side | leave_ahead | bounce):
             u = self.rng.uniform("snake_lanes_leave", obs["step"], 1)[:, 0]
-            self.target = np.where(leave_side, heading + self._follow_side() * np.pi * (0.25 + 0.5 * u), self.target)
-            self.target = np.where(leave_ahead | bounce, heading + np.pi * (0.5 + u), self.target)
+            away = wrap_angle(self._away_heading(obs["odometry"]) + p.leave_spread * (u - 0.5) - heading)
+            side = self._follow_side()
+            off_side = side * on_arc(side * away, 0.25 * np.pi, 0.75 * np.pi)  # 45-135 degrees to the follow side
+            off_wall = on_arc(away, 0.5 * np.pi, 1.5 * np.pi)  # 90-270 degrees: away from a wall ahead
+            self.target = np.where(leave_side, heading + off_side, self.target)
+            self.target = np.where(leave_ahead, heading + off_wall, self.target)
+            self.target = np.where(bounce, heading + np.pi * (0.5 + u), self.target)
         leave = leave_side | leave_ahead
         self.followed = np.where(leave, 0.0, self.followed)
         self.leaves += leave
