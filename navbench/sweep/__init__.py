@@ -39,37 +39,40 @@ from navbench.sweep.storage import RunStore, mask_unmeasured, read_series, write
 #: name -> (one_s, lone_s, per_robot_s, reset_s): s per control step of a one-robot batch (engine, the
 #: controller's sensors, coverage grid, metrics, the controller); the line through 4 and 32 robots, its
 #: intercept lone_s and what each robot adds, per_robot_s (a batch of one costs far less than lone_s); and s
-#: of its reset per distinct world (a planner's plan, cached by world in a worker). Measured on 2026-12-17
-#: 12:07-12:10 UTC on the 2-core development machine (Xeon @ 2.00GHz), quiet (load 1-2: nothing else running),
-#: in CPU time, on main at 51c8bc2 (after the Bug family's first_of and bcd's shorter planning).
+#: of its reset per distinct world (a planner's plan, cached by world in a worker). Measured on 2026-12-18
+#: 10:34-10:36 UTC on the 2-core development machine (AMD EPYC, the host since 2026-12-18; about 2.4x less CPU
+#: time per sweep than the Xeon @ 2.00GHz of the earlier rows), quiet (load 0.5-0.8: nothing else running), in
+#: CPU time, on main at 20e8936. The one-, 4- and 32-robot steps come from 4.8 s runs, so single rows are noisy
+#: (snake_lanes' per-robot term came out 5e-7 s); the sums over a sweep are what the estimate uses:
+#: `navbench check configs/vacuum.yaml` says 12 min for the 13.1 min measured on this host.
 CONTROLLER_COSTS = {
-    "alg1": (0.00169, 0.00227, 5.36e-05, 0.000178),
-    "alg2": (0.00198, 0.00331, 4.7e-05, 0.000107),
-    "bcd": (0.000765, 0.00133, 2.79e-05, 2.57),
-    "boustrophedon_online": (0.000793, 0.0014, 5.16e-05, 7.06e-05),
-    "braitenberg_ir": (0.000492, 0.00108, 2.17e-05, 1.56e-05),
-    "braitenberg_lidar": (0.000583, 0.00124, 7.6e-05, 0.000207),
-    "bug0": (0.00111, 0.00169, 5.82e-05, 9.52e-05),
-    "bug1": (0.00138, 0.00249, 5.33e-05, 0.000153),
-    "bug2": (0.00175, 0.00295, 3.49e-05, 0.000116),
-    "constant": (0.000244, 0.000665, 4.27e-05, 7.48e-06),
-    "dist_bug": (0.00195, 0.00226, 0.000137, 0.000228),
-    "dwa": (0.00126, 0.00211, 0.000257, 0.000156),
-    "line_modular": (0.00115, 0.00227, 2.69e-05, 7.16e-05),
-    "line_simple": (0.000383, 0.00101, 2.6e-05, 2.27e-05),
-    "planner": (0.00167, 0.0024, 0.000139, 0.474),
-    "potential_field": (0.00105, 0.00187, 0.000127, 0.000167),
-    "random": (0.000574, 0.00153, 4.06e-05, 4.73e-05),
-    "roomba": (0.000743, 0.00182, 3.4e-05, 6.79e-05),
-    "snake": (0.000581, 0.00126, 5.22e-05, 4.19e-05),
-    "snake_lanes": (0.00119, 0.00232, 2.95e-05, 0.000185),
-    "spiral": (0.000495, 0.00116, 5.25e-05, 2.17e-05),
-    "spiral_rect": (0.00114, 0.00219, 3.49e-05, 9.96e-05),
-    "spiral_stc": (0.000826, 0.0018, 1.86e-05, 0.000439),
-    "tangent_bug": (0.00236, 0.00291, 0.000187, 0.000217),
-    "vfh": (0.00156, 0.00208, 0.000179, 9.8e-05),
-    "wall_follow": (0.000356, 0.000906, 2.02e-05, 1.9e-05),
-    "zigzag": (0.000314, 0.000898, 1.65e-05, 2.79e-05),
+    "alg1": (0.000703, 0.000926, 1.72e-05, 8e-05),
+    "alg2": (0.0007, 0.00092, 1.83e-05, 5.38e-05),
+    "bcd": (0.000332, 0.000474, 1.45e-05, 1),
+    "boustrophedon_online": (0.000394, 0.000593, 8.92e-06, 3.63e-05),
+    "braitenberg_ir": (0.000245, 0.000455, 8.78e-06, 7.39e-06),
+    "braitenberg_lidar": (0.000299, 0.00049, 3.46e-05, 5.81e-05),
+    "bug0": (0.000524, 0.000825, 1.18e-05, 3.69e-05),
+    "bug1": (0.000647, 0.000934, 1.55e-05, 5.25e-05),
+    "bug2": (0.00072, 0.000924, 1.34e-05, 5.46e-05),
+    "constant": (0.0001, 0.000209, 8.83e-06, 3.81e-06),
+    "dist_bug": (0.000763, 0.000928, 4.44e-05, 0.000109),
+    "dwa": (0.000477, 0.000588, 0.000145, 6.24e-05),
+    "line_modular": (0.000419, 0.000573, 1.35e-05, 2.53e-05),
+    "line_simple": (0.00015, 0.00025, 5.23e-06, 4.87e-06),
+    "planner": (0.000554, 0.000657, 7.43e-05, 0.109),
+    "potential_field": (0.000407, 0.000522, 5.86e-05, 8.95e-05),
+    "random": (0.000243, 0.000508, 1.63e-05, 2.05e-05),
+    "roomba": (0.000346, 0.000637, 4.42e-06, 2.48e-05),
+    "snake": (0.000244, 0.000434, 1.24e-05, 1.04e-05),
+    "snake_lanes": (0.000865, 0.00107, 5.35e-07, 4.78e-05),
+    "spiral": (0.000215, 0.00046, 1.02e-05, 1.04e-05),
+    "spiral_rect": (0.000554, 0.000724, 1.92e-05, 0.00012),
+    "spiral_stc": (0.000326, 0.000661, 9.49e-06, 0.000261),
+    "tangent_bug": (0.00193, 0.00162, 7.43e-05, 0.000148),
+    "vfh": (0.000472, 0.000781, 7.5e-05, 5.23e-05),
+    "wall_follow": (0.000219, 0.000441, 9.1e-06, 9.27e-06),
+    "zigzag": (0.000189, 0.000409, 7.7e-06, 1.3e-05),
 }
 #: the row of a controller missing from :data:`CONTROLLER_COSTS` (a plugin): Braitenberg's of its sensors
 FALLBACK_COSTS = {"lidar": "braitenberg_lidar", "ir": "braitenberg_ir"}
