@@ -600,17 +600,22 @@ class SnakeLanes(_Vacuum):
         self.forward = 0.5 * WHEEL_RADIUS * (wheels[:, 0] + wheels[:, 1])
         return wheels, no_failure(obs)
 
+    def _from_origins(self, odo):
+        """(gap (B, remembered, 2) m from each remembered sweep origin to the odometry position of ``odo``
+        (B, 3), NaN where none is remembered yet; its length (B, remembered) m, inf there)."""
+        gap = odo[:, None, :2] - self.origins
+        dist = np.hypot(gap[..., 0], gap[..., 1])
+        return gap, np.where(np.isnan(dist), np.inf, dist)
+
     def _near_origin(self, odo):
         """(B,) bool: the odometry position of ``odo`` (B, 3) is within revisit_radius of a remembered sweep
         origin."""
-        gap = self.origins - odo[:, None, :2]  # (B, remembered, 2); NaN where none yet: False below
-        return (np.hypot(gap[..., 0], gap[..., 1]) < self.params.revisit_radius).any(axis=1)
+        return (self._from_origins(odo)[1] < self.params.revisit_radius).any(axis=1)
 
     def _away_heading(self, odo):
         """(B,) rad: the heading from the remembered sweep origin nearest the odometry position of ``odo``
         (B, 3) to it (the run leaves that origin behind); 0 where none is remembered."""
-        gap = odo[:, None, :2] - self.origins  # (B, remembered, 2)
-        dist = np.where(np.isnan(gap[..., 0]), np.inf, np.hypot(gap[..., 0], gap[..., 1]))
+        gap, dist = self._from_origins(odo)
         nearest = gap[np.arange(len(gap)), np.argmin(dist, axis=1)]
         return np.arctan2(np.nan_to_num(nearest[:, 1]), np.nan_to_num(nearest[:, 0]))
 
